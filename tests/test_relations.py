@@ -1,4 +1,5 @@
-"""Ground-truth spatial relations (paper IV-A) on hand-built boxes, and their invariants."""
+"""The paper's spatial relations (section IV-A) on hand-built boxes, their invariants, and the
+region sampler the planner uses around located boxes."""
 
 from __future__ import annotations
 
@@ -7,36 +8,48 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vlmplan.relations import RelationConfig, box_distance, relation_holds, viewing_range
+from vlmplan.relations import (
+    RELATION_NAMES,
+    RELATION_TEXT,
+    Box,
+    RelationConfig,
+    box_distance,
+    close_enough,
+    inspect_range,
+    relation_defined,
+    relation_holds,
+    relation_truth,
+    sample_region,
+)
 from vlmplan.scene import SceneObject
 
-# The hand-built cases use an explicit configuration (the defaults are tuned by the lead and
-# tested separately below): range = max(3 x object diagonal, 0.25 x scene diagonal), a 60-degree
-# front cone and a 45-degree 'over' cone.
-CFG = RelationConfig(range_object_factor=3.0, range_scene_factor=0.25, front_half_angle_deg=60.0,
-                     over_half_angle_deg=45.0)
-# A 2 x 2 x 1 m box standing on the ground, front facing +x. Its diagonal is 3 m, so with a
-# small scene (diagonal 10 m -> 2.5 m) the viewing range is 3 x 3 = 9 m.
+# A 2 x 2 x 1 m crate on the ground, front facing +x. Its diagonal is 3 m, so the bounding
+# sphere has radius 1.5 m and subtends 15 degrees at 1.5 / sin(7.5 deg) = 11.49 m.
 BOUNDS = np.array([[0.0, 0.0, 0.0], [2.0, 2.0, 1.0]])
-SCENE_DIAG = 10.0
-RANGE = 9.0
+CENTRE = np.array([1.0, 1.0, 0.5])
+RANGE = 1.5 / np.sin(np.radians(7.5))
 
 
-def box(bounds=BOUNDS, front=(1.0, 0.0, 0.0)) -> SceneObject:
+def box(bounds=BOUNDS, front=(1.0, 0.0, 0.0)) -> Box:
     f = None if front is None else np.asarray(front, float) / np.linalg.norm(front)
-    return SceneObject("crate", 0, np.arange(12), np.asarray(bounds, float), (), f)
+    return Box(np.asarray(bounds, float), f)
 
 
-def holds(points, relation, obj=None, diag=SCENE_DIAG, cfg=CFG):
-    return relation_holds(np.asarray(points, float), obj or box(), relation, diag, cfg)
+def holds(points, relation, b=None, cfg=RelationConfig()):
+    return relation_holds(np.asarray(points, float), b or box(), relation, cfg)
 
 
-def test_viewing_range_is_the_larger_of_object_and_scene_scale():
-    assert viewing_range(box(), SCENE_DIAG, CFG) == pytest.approx(RANGE)
-    assert viewing_range(box(), 200.0, CFG) == pytest.approx(0.25 * 200.0)
-    d = RelationConfig()
-    assert viewing_range(box(), 200.0, d) == pytest.approx(max(d.range_object_factor * 3.0, d.range_scene_factor * 200))
-    assert viewing_range(box(), 1.0, d) == pytest.approx(d.range_object_factor * 3.0)
+def test_inspect_range_is_set_by_the_camera_angle():
+    assert inspect_range(box()) == pytest.approx(RANGE)
+    assert inspect_range(box(), RelationConfig(min_subtended_deg=30.0)) == pytest.approx(1.5 / np.sin(np.radians(15)))
+    big = box(BOUNDS * 10)
+    assert inspect_range(big) == pytest.approx(10 * RANGE)  # scales with the object, nothing else
+
+
+def test_close_enough_at_the_range_edge():
+    d = np.array([1.0, 0.0, 0.0])
+    assert close_enough([CENTRE + (RANGE - 0.01) * d], box())[0]
+    assert not close_enough([CENTRE + (RANGE + 0.01) * d], box())[0]
 
 
 def test_box_distance():
@@ -44,36 +57,36 @@ def test_box_distance():
     np.testing.assert_allclose(d, [0.0, 3.0, np.sqrt(3.0), 1.0])
 
 
-# ---- over: above the top, inside the 45-degree cone over the footprint -----------------------
+def test_scene_object_and_box_agree():
+    obj = SceneObject("crate", 0, np.arange(12), BOUNDS.copy(), (), np.array([1.0, 0, 0]))
+    pts = np.random.default_rng(0).uniform(-10, 12, (500, 3))
+    for rel in RELATION_NAMES:
+        np.testing.assert_array_equal(relation_holds(pts, obj, rel), holds(pts, rel))
+
+
+# ---- over: above the top, within the footprint grown by 5% a side ------------------------------
 
 def test_over():
-    pts = [
-        (1, 1, 1.5),      # straight above the centre
-        (0, 0, 1.2),      # above a corner of the footprint
-        (3, 1, 3.0),      # 1 m outside the footprint, 2 m above the top: inside the cone
-        (1, 1, 1 + RANGE - 0.1),  # high, still within range
-    ]
+    pts = [(1, 1, 1.5), (0, 0, 1.2), (2.09, 1.0, 3.0), (-0.09, 1.9, 2.0), (1, 1, 0.5 + RANGE - 0.1)]
     assert holds(pts, "over").all()
 
 
 def test_not_over():
     pts = [
-        (5, 1, 3.0),      # 3 m outside the footprint, 2 m above: outside the 45-degree cone
+        (2.11, 1, 3.0),   # 0.11 m outside the footprint: beyond the 5% (0.1 m) growth
+        (3, 1, 3.0),      # beside, above: what the old 45-degree cone accepted
         (1, 1, 1.0),      # on the top surface: not above it
         (1, 1, 0.5),      # inside
         (1, 1, -2.0),     # below
-        (1, 1, 1 + RANGE + 0.5),  # above but out of range
-        (2.0 + 2.0 + 0.01, 1, 3.0),  # just outside the cone edge (offset 2.01 > height 2)
+        (1, 1, 0.5 + RANGE + 0.1),  # above, too far to inspect
     ]
     assert not holds(pts, "over").any()
 
 
-def test_over_cone_edge_and_half_angle():
-    edge = [(2.0 + 1.99, 1, 3.0)]  # offset 1.99 <= height 2
-    assert holds(edge, "over").all()
-    strict = RelationConfig(range_object_factor=3.0, over_half_angle_deg=0.0)
-    assert not holds(edge, "over", cfg=strict).any()
-    assert holds([(1.5, 0.5, 2.0)], "over", cfg=strict).all()  # within the footprint
+def test_footprint_growth_is_configurable():
+    p = [(2.3, 1, 3.0)]
+    assert not holds(p, "over").any()
+    assert holds(p, "over", cfg=RelationConfig(footprint_growth=0.2)).all()
 
 
 # ---- inside ------------------------------------------------------------------------------------
@@ -83,15 +96,19 @@ def test_inside():
     assert not holds([(2.01, 1, 0.5), (1, 1, 1.01), (1, -0.01, 0.5), (5, 5, 5)], "inside").any()
 
 
-# ---- in front: front side, within 60 degrees of the front direction, within range -------------
+def test_inside_a_huge_box_is_always_close_enough():
+    stadium = box(np.array([[-100, -60, 0], [100, 60, 30.0]]))
+    assert holds([(90, 50, 1), (0, 0, 15)], "inside", stadium).all()
+
+
+# ---- in front: front side, within 45 degrees of the front direction -----------------------------
 
 def _at_angle(deg, dist, z=0.5):
-    c = np.array([1.0, 1.0, z])
-    return c + dist * np.array([np.cos(np.radians(deg)), np.sin(np.radians(deg)), 0.0])
+    return CENTRE + dist * np.array([np.cos(np.radians(deg)), np.sin(np.radians(deg)), 0.0]) + [0, 0, z - 0.5]
 
 
 def test_in_front():
-    pts = [(5, 1, 0.5), (2.5, 1, 0.5), _at_angle(50, 5), _at_angle(-55, 5), (5, 1, 2.5)]
+    pts = [(5, 1, 0.5), (2.5, 1, 0.5), _at_angle(40, 5), _at_angle(-44, 5), (5, 1, 2.5), _at_angle(0, RANGE - 0.1)]
     assert holds(pts, "in_front").all()
 
 
@@ -99,52 +116,53 @@ def test_not_in_front():
     pts = [
         (-3, 1, 0.5),          # behind
         (1, 5, 0.5),           # beside (90 degrees)
-        _at_angle(70, 5),      # front side but outside the 60-degree cone
-        (1 + 1 + RANGE + 1, 1, 0.5),  # straight ahead but out of range
+        _at_angle(50, 5),      # front side, outside the 45-degree cone
+        _at_angle(0, RANGE + 0.1),  # straight ahead, too far
         (1, 1, 0.5),           # inside
-        (1.5, 1, 0.5),         # inside, on the front half
+        (1.9, 1, 0.5),         # inside, on the front half
+        (1, 1, 9.0),           # above the front
     ]
     assert not holds(pts, "in_front").any()
 
 
 def test_in_front_follows_the_annotated_direction():
     back = box(front=(-1, 0, 0))
-    assert holds([(-3, 1, 0.5)], "in_front", obj=back).all()
-    assert not holds([(5, 1, 0.5)], "in_front", obj=back).any()
-    diag = box(front=(1, 1, 0))  # the front is the +x+y corner
-    assert holds([(5, 5, 0.5)], "in_front", obj=diag).all()
-    assert not holds([(5, -3, 0.5)], "in_front", obj=diag).any()
+    assert holds([(-3, 1, 0.5)], "in_front", back).all()
+    assert not holds([(5, 1, 0.5)], "in_front", back).any()
+    diag = box(front=(1, 1, 0))
+    assert holds([(5, 5, 0.5)], "in_front", diag).all()
+    assert not holds([(5, -3, 0.5)], "in_front", diag).any()
 
 
-def test_in_front_without_annotation_is_any_side():
-    obj = box(front=None)
-    assert holds([(-3, 1, 0.5), (5, 1, 0.5), (1, 5, 0.5)], "in_front", obj=obj).all()
-    assert not holds([(1, 1, 0.5), (40, 1, 0.5)], "in_front", obj=obj).any()
-
-
-def test_range_grows_with_the_scene():
-    far = [(1 + 1 + 20, 1, 0.5)]  # 20 m ahead of the front face
-    assert not holds(far, "in_front").any()
-    assert not holds(far, "around").any()
-    assert holds(far, "in_front", diag=200.0).all()  # range 50 m
-    assert holds(far, "around", diag=200.0).all()
+def test_in_front_without_a_front_is_unknown_not_around():
+    b = box(front=None)
+    assert not relation_defined(b, "in_front")
+    assert relation_truth([(5, 1, 0.5)], b, "in_front") is None
+    with pytest.raises(ValueError, match="front"):
+        holds([(5, 1, 0.5)], "in_front", b)
+    assert relation_defined(b, "around") and relation_truth([(5, 1, 0.5)], b, "around").all()
 
 
 # ---- around and arbitrary ------------------------------------------------------------------
 
 def test_around():
-    assert holds([(5, 1, 0.5), (-3, 1, 0.5), (1, 1, 4), (2 + RANGE - 0.1, 1, 0.5)], "around").all()
-    assert not holds([(1, 1, 0.5), (2 + RANGE + 0.1, 1, 0.5), (30, 30, 30)], "around").any()
+    assert holds([(5, 1, 0.5), (-3, 1, 0.5), (1, 1, 4), _at_angle(130, RANGE - 0.1)], "around").all()
+    assert not holds([(1, 1, 0.5), _at_angle(130, RANGE + 0.1), (30, 30, 30)], "around").any()
 
 
-def test_arbitrary_always():
-    pts = [(1, 1, 0.5), (1000, -1000, 5), (5, 1, 0.5), (-3, 1, -3)]
-    assert holds(pts, "arbitrary").all()
+def test_arbitrary_needs_only_range():
+    assert holds([(1, 1, 0.5), (5, 1, 0.5), (-3, 1, -3)], "arbitrary").all()
+    assert not holds([(1000, -1000, 5)], "arbitrary").any()
 
 
-def test_unknown_relation_raises():
-    with pytest.raises(ValueError, match="beside"):
+def test_unknown_relation_raises_naming_the_valid_ones():
+    with pytest.raises(ValueError, match="beside.*over, inside, in_front, around, arbitrary"):
         holds([(0, 0, 0)], "beside")
+
+
+def test_every_relation_has_prompt_wording():
+    assert set(RELATION_TEXT) == set(RELATION_NAMES)
+    assert "footprint" in RELATION_TEXT["over"] and "45 degrees" in RELATION_TEXT["in_front"]
 
 
 # ---- invariants (hypothesis) --------------------------------------------------------------------
@@ -154,55 +172,38 @@ size = st.floats(0.1, 10, allow_nan=False)
 
 
 @st.composite
-def objects_and_points(draw):
+def boxes(draw):
     lo = np.array([draw(coord), draw(coord), draw(coord)])
     hi = lo + np.array([draw(size), draw(size), draw(size)])
     front = draw(st.one_of(st.none(), st.tuples(coord, coord, coord).filter(lambda f: np.linalg.norm(f) > 1e-3)))
-    pts = np.array(draw(st.lists(st.tuples(coord, coord, coord), min_size=1, max_size=30)))
-    diag = draw(st.floats(1.0, 300.0))
-    cfg = draw(st.one_of(st.just(RelationConfig()), st.builds(
-        RelationConfig, st.floats(0.5, 5.0), st.floats(0.0, 0.5), st.floats(0.0, 90.0), st.floats(0.0, 80.0))))
-    return box(np.stack([lo, hi]), front), pts, diag, cfg
+    return box(np.stack([lo, hi]), front)
 
 
 @settings(max_examples=200, deadline=None)
-@given(objects_and_points())
-def test_relation_invariants(data):
-    obj, pts, diag, cfg = data
-    r = {rel: holds(pts, rel, obj=obj, diag=diag, cfg=cfg)
-         for rel in ("inside", "over", "in_front", "around", "arbitrary")}
-    assert not (r["inside"] & r["around"]).any()      # inside and around are disjoint
-    assert not (r["over"] & r["inside"]).any()        # over implies not inside
-    assert not (r["in_front"] & r["inside"]).any()
-    assert (~r["in_front"] | r["around"]).all()       # in front is a kind of around
-    assert r["arbitrary"].all()
-    rng = viewing_range(obj, diag, cfg)
-    near = box_distance(pts, obj.bounds) <= rng
-    np.testing.assert_array_equal(r["inside"] | r["around"], near)  # around = near and outside
-    assert (pts[r["over"], 2] > obj.bounds[1, 2]).all()  # over is strictly above the top
+@given(boxes(), st.lists(st.tuples(coord, coord, coord), min_size=1, max_size=30))
+def test_relation_invariants(b, pts):
+    pts = np.array(pts, float)
+    r = {rel: holds(pts, rel, b) for rel in RELATION_NAMES if relation_defined(b, rel)}
+    near = close_enough(pts, b)
+    assert not (r["inside"] & r["around"]).any()
+    assert not (r["over"] & r["inside"]).any()
+    assert (~r["over"] | r["around"]).all()            # over is a kind of around
+    np.testing.assert_array_equal(r["inside"] | r["around"], near)
+    np.testing.assert_array_equal(r["arbitrary"], near)
+    assert (pts[r["over"], 2] > b.bounds[1, 2]).all()
+    if "in_front" in r:
+        assert (~r["in_front"] | r["around"]).all()    # in front is a kind of around
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.floats(0.05, 12.0), st.floats(0.0, 12.0), st.floats(0, 2 * np.pi))
-def test_over_is_the_45_degree_cone(height, offset, azimuth):
-    """A point `height` above the top and `offset` horizontally outside the footprint is over
-    exactly when offset <= height (45 degrees) and the height is within range."""
-    if abs(offset - height) < 1e-6 or abs(height - RANGE) < 1e-6:
-        return
-    d = np.array([np.cos(azimuth), np.sin(azimuth)])
-    edge = np.array([1.0, 1.0]) + d / np.max(np.abs(d))  # where the ray from the centre leaves the square
-    axis = int(np.argmax(np.abs(d)))
-    p = np.array([edge[0], edge[1], 1.0 + height])
-    p[axis] += np.sign(d[axis]) * offset  # straight out through that side: distance = offset
-    expect = (offset <= height) and height <= RANGE
-    assert bool(holds([p], "over")[0]) == expect
-
-
-@pytest.mark.parametrize("cfg", [RelationConfig(), CFG, RelationConfig(over_half_angle_deg=10.0)])
-def test_over_cone_follows_the_configured_half_angle(cfg):
-    """2 m above the top, just inside / just outside tan(half angle) x 2 m from the footprint."""
-    reach = 2.0 * np.tan(np.radians(cfg.over_half_angle_deg))
-    inside_cone = (2.0 + 0.98 * reach, 1.0, 3.0)
-    outside_cone = (2.0 + 1.02 * reach + 1e-3, 1.0, 3.0)
-    assert holds([inside_cone], "over", cfg=cfg).all()
-    assert not holds([outside_cone], "over", cfg=cfg).any()
+@settings(max_examples=100, deadline=None)
+@given(boxes(), st.sampled_from(RELATION_NAMES), st.integers(0, 2**31))
+def test_sampled_regions_satisfy_the_relation(b, rel, seed):
+    pts = sample_region(b, rel, 40, np.random.default_rng(seed))
+    assert pts.shape == (40, 3) and np.isfinite(pts).all()
+    if relation_defined(b, rel):
+        assert holds(pts, rel, b).all()
+    else:  # in_front of a box without a front: in front of one of the four horizontal sides
+        ok = np.zeros(len(pts), bool)
+        for side in np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0.0]]):
+            ok |= holds(pts, rel, Box(b.bounds, side))
+        assert ok.all()

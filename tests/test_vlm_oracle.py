@@ -69,7 +69,7 @@ def truths():
         poi = POI("crate", rel)
         out[rel] = [oracle.truth(fake_views(p, crate.index), poi, SCENE).relation_ok for p in pts]
         # the oracle is the relation geometry: cross-check it against vlmplan.relations directly
-        np.testing.assert_array_equal(out[rel], relation_holds(pts, crate, rel, SCENE.diagonal))
+        np.testing.assert_array_equal(out[rel], relation_holds(pts, crate, rel))
         assert 0.05 < np.mean(out[rel]) < 0.95 or rel == "inside"  # both answers occur
     return pts, out
 
@@ -119,7 +119,7 @@ def test_sim_is_reproducible_and_seeded():
     np.testing.assert_array_equal(first, answers(a))  # same question, same answer
     np.testing.assert_array_equal(first, answers(make_vlm("sim:qwen2.5-vl-7b", seed=0)))  # across instances
     other = answers(make_vlm("sim:qwen2.5-vl-7b", seed=1))
-    truth = relation_holds(pts, crate, "around", SCENE.diagonal)
+    truth = relation_holds(pts, crate, "around")
     flips0, flips1 = first != truth, other != truth
     assert (flips0 != flips1).any()  # a different seed flips different questions
     # independent flips at rate q agree with probability (1-q)^2 + q^2, not 1

@@ -2,7 +2,8 @@
 
 The oracle is honest ground truth, not a stub: a POI is visible when its object covers at least
 ``min_pixels_frac`` of some view's object-id buffer, and the relation is decided from the
-object's bounding box (vlmplan.relations). Its ``extract`` is the rule-based parser of
+object's annotated box by the paper's definitions (vlmplan.relations). It cannot judge
+``in_front`` for an object without an annotated front: that is a one-line error before any work. Its ``extract`` is the rule-based parser of
 vlmplan.vlm.rules grounded on the scene's object names and aliases.
 
 ``sim:<model>`` flips the oracle's relation answer with probability 1 - (win rate) per relation
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import UnknownBackend, VlmError
-from ..relations import RelationConfig, relation_holds
+from ..relations import Box, RelationConfig, relation_defined, relation_holds
 from ..task import POI, Task
 from .base import VLM, Judgement, JudgeMode
 from .rules import parse_request
@@ -40,7 +41,7 @@ class OracleConfig:
     min_pixels_frac: float = 0.002
     """A POI is visible if its object covers at least this fraction of some view."""
     relations: RelationConfig = RelationConfig()
-    """Geometry of the relations."""
+    """Geometry of the relations (the paper's definitions; see vlmplan.relations)."""
 
 
 class OracleJudge(VLM):
@@ -73,13 +74,27 @@ class OracleJudge(VLM):
         self.usage.add(calls=1)
         return parse_request(text, vocab)
 
+    def check_task(self, task: Task, scene=None) -> None:
+        """A one-line error, before any work, for a POI this judge cannot answer: an object the
+        scene does not annotate, or in_front of an object without an annotated front."""
+        scene = self._scene(scene)
+        for p in task.pois:
+            obj = scene.object(p.name)
+            if not relation_defined(Box.of(obj), p.relation):
+                raise VlmError(f"the {self.spec} judge cannot decide in_front for {obj.name!r}: the scene "
+                               "annotates no front for it (add 'front' to its sidecar entry, or use a real VLM)")
+
     def truth(self, views, poi: POI, scene) -> Judgement:
         obj = scene.object(poi.name)
         h, w = views[0].object_id.shape
         areas = [int((v.object_id == obj.index).sum()) for v in views]
         visible = max(areas) >= self.config.min_pixels_frac * h * w
         pos = views[0].camera.position
-        rel = bool(relation_holds(pos[None], obj, poi.relation, scene.diagonal, self.config.relations)[0])
+        box = Box.of(obj)
+        if not relation_defined(box, poi.relation):
+            raise VlmError(f"the {self.spec} judge cannot decide in_front for {obj.name!r}: the scene "
+                           "annotates no front for it (add 'front' to its sidecar entry, or use a real VLM)")
+        rel = bool(relation_holds(pos[None], box, poi.relation, self.config.relations)[0])
         best = int(np.argmax(areas)) if visible else None
         reason = f"{obj.name}: {max(areas)} px in view {best}; {poi.relation} {'holds' if rel else 'fails'}"
         return Judgement(poi.name, bool(visible), rel, reason, raw="(oracle)", best_view=best)
@@ -106,6 +121,16 @@ class SimulatedJudge(OracleJudge):
         key = f"{self.spec}|{self.seed}|{np.round(np.asarray(position, float), 4).tolist()}|{poi.name}|{poi.relation}"
         u = int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "little") / 2**64
         return u >= rate
+
+    def check_task(self, task: Task, scene=None) -> None:
+        """A one-line error, before any work, for a POI this judge cannot answer: an object the
+        scene does not annotate, or in_front of an object without an annotated front."""
+        scene = self._scene(scene)
+        for p in task.pois:
+            obj = scene.object(p.name)
+            if not relation_defined(Box.of(obj), p.relation):
+                raise VlmError(f"the {self.spec} judge cannot decide in_front for {obj.name!r}: the scene "
+                               "annotates no front for it (add 'front' to its sidecar entry, or use a real VLM)")
 
     def truth(self, views, poi: POI, scene) -> Judgement:
         j = super().truth(views, poi, scene)

@@ -1,0 +1,49 @@
+"""Ground truth for one annotated object seen from viewpoints: the building blocks of every grade.
+
+* visibility: how many pixels of each view show the object (from the renderer's object ids);
+* relation: :func:`vlmplan.relations.relation_truth` on the object's annotated box and front,
+  None where the relation is undefined (in_front of an object without an annotated front);
+* apparent size: the angle (degrees) the object's bounding sphere subtends at the viewpoint.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import UnknownObject, VlmplanError
+from ..relations import Box, RelationConfig, relation_truth
+
+
+def require_annotated(scene, what: str) -> None:
+    """A one-line error when ``scene`` has no annotated objects (``what`` needs them)."""
+    if not scene.objects:
+        raise VlmplanError(f"scene {scene.name!r} has no annotated objects; {what} needs them "
+                           "(add a sidecar with objects, or use a real VLM and segmenter)")
+
+
+def annotated_box(scene, name: str) -> Box:
+    """The annotated box (and front) of the object a POI name resolves to."""
+    obj = scene.find_object(name)
+    if obj is None:
+        raise UnknownObject(name, scene.object_names)
+    return Box.of(obj)
+
+
+def relation_truth_at(scene, name: str, relation: str, points: np.ndarray,
+                      cfg: RelationConfig = RelationConfig()) -> np.ndarray | None:
+    """(n,) bool: ``relation`` holds for object ``name`` at each point (n, 3), or None when the
+    relation is undefined for it (in_front without an annotated front)."""
+    return relation_truth(np.atleast_2d(np.asarray(points, float)), annotated_box(scene, name), relation, cfg)
+
+
+def visible_pixels(views, object_index: int) -> np.ndarray:
+    """(len(views),) int: pixels of each view whose object id is ``object_index``."""
+    return np.array([int((v.object_id == object_index).sum()) for v in views])
+
+
+def apparent_size_deg(points: np.ndarray, box) -> np.ndarray:
+    """(n,) degrees: angle the box's bounding sphere subtends at each point (180 inside it)."""
+    b = Box.of(box)
+    d = np.linalg.norm(np.atleast_2d(np.asarray(points, float)) - b.center, axis=1)
+    ratio = np.clip(b.radius / np.maximum(d, 1e-12), 0.0, 1.0)
+    return np.degrees(2.0 * np.arcsin(ratio))
