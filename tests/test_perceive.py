@@ -29,9 +29,20 @@ def toy_roadmap(toy_scene):
 
 
 @pytest.fixture(scope="module")
-def toy_perception(toy_scene, toy_roadmap):
-    return perceive(toy_scene, toy_roadmap, TASK, make_vlm("oracle"), PerceiveConfig(render_size=SIZE),
-                    progress=False)
+def toy_refined(toy_scene, toy_roadmap):
+    """Stage I with refinement: the toy boat's footprint is small, so 'over' needs the nodes that
+    refinement adds above its located box (the plain roadmap has none there)."""
+    vlm = make_vlm("oracle")
+    first = perceive(toy_scene, toy_roadmap, TASK, vlm, PerceiveConfig(render_size=SIZE), progress=False,
+                     require_all=False)
+    roadmap, p = refine(toy_scene, toy_roadmap, first, vlm, PerceiveConfig(render_size=SIZE), rounds=3,
+                        progress=False)
+    return first, roadmap, p
+
+
+@pytest.fixture(scope="module")
+def toy_perception(toy_refined):
+    return toy_refined[2]
 
 
 def test_every_poi_gets_candidates(toy_perception):
@@ -41,14 +52,15 @@ def test_every_poi_gets_candidates(toy_perception):
     assert toy_perception.clusters == [[c.node for c in cs] for cs in toy_perception.candidates]
 
 
-def test_candidates_satisfy_the_ground_truth(toy_scene, toy_roadmap, toy_perception):
+def test_candidates_satisfy_the_ground_truth(toy_scene, toy_refined, toy_perception):
+    toy_roadmap = toy_refined[1]
     seg = GroundTruthSegmenter()
     for j, (poi, cands) in enumerate(zip(TASK.pois, toy_perception.candidates)):
         obj = toy_scene.object(poi.name)
         for c in cands:
             assert c.poi == poi.name and c.poi_index == j
             np.testing.assert_array_equal(c.position, toy_roadmap.nodes[c.node])
-            assert relation_holds(c.position[None], obj, poi.relation, toy_scene.diagonal)[0]
+            assert relation_holds(c.position[None], obj, poi.relation)[0]
             assert c.judgement.visible and c.judgement.relation_ok
             assert c.saliency > 0.5
             # re-render the best view independently: the same saliency, and the POI is in it
@@ -61,16 +73,17 @@ def test_candidates_satisfy_the_ground_truth(toy_scene, toy_roadmap, toy_percept
             assert c.centroid_px is not None
 
 
-def test_candidates_are_exactly_the_papers_indicator(toy_scene, toy_roadmap, toy_perception):
+def test_candidates_are_exactly_the_papers_indicator(toy_scene, toy_refined, toy_perception):
     """candidate <=> judged visible and relation holds and saliency > 0.5 (no node is missed),
     and the oracle's relation answers are the relation geometry at every node."""
     p = toy_perception
+    toy_roadmap = toy_refined[1]
     for j, poi in enumerate(TASK.pois):
         expect = np.flatnonzero(p.visible[:, j] & p.relation_ok[:, j] & (p.saliency[:, j] > 0.5))
         assert sorted(c.node for c in p.candidates[j]) == expect.tolist()
-        truth = relation_holds(toy_roadmap.nodes, toy_scene.object(poi.name), poi.relation, toy_scene.diagonal)
+        truth = relation_holds(toy_roadmap.nodes, toy_scene.object(poi.name), poi.relation)
         np.testing.assert_array_equal(p.relation_ok[:, j], truth)
-        assert (p.saliency[~(p.visible[:, j] & p.relation_ok[:, j]), j] == 0).all()  # only judged yes is segmented
+        assert (p.saliency[~p.visible[:, j], j] == 0).all()  # only what the judge says is visible is segmented
     # and some nodes are not candidates: the indicator is selective
     assert sum(len(c) for c in p.candidates) < len(TASK.pois) * toy_roadmap.n
 

@@ -44,7 +44,7 @@ def test_plan_meets_the_task(result):
     for i, p in enumerate(task.pois):  # seen in its relation from its visit (ground truth)
         g = plan.ground_truth[i]
         assert g["poi"] == p.name and g["seen"] and g["relation_ok"], g
-        assert relation_holds(plan.visit_positions[i][None], scene.object(p.name), p.relation, scene.diagonal)[0]
+        assert relation_holds(plan.visit_positions[i][None], scene.object(p.name), p.relation)[0]
     assert plan.metrics["poi_coverage"] == 1.0 and plan.metrics["relation_satisfaction"] == 1.0
 
 

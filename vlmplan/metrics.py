@@ -4,10 +4,15 @@
 * jerk J: integral of |d3 p / dt3| dt (m/s^2);
 * steps: segments of the piecewise-linear path handed to trajectory optimisation;
 * distance (m), duration (s), minimum clearance (m, exact on dense samples);
-* ground truth (needs annotated objects): POI coverage (the keyframe camera at each visit sees
-  the POI with saliency > 0.5), relation satisfaction (the visit position satisfies the POI's
-  relation), order satisfied (ordered POIs are visited in order), fraction of mesh triangles
-  seen by the keyframe cameras;
+* ground truth (needs annotated objects; graded with vlmplan.relations, the paper's IV-A
+  definitions, whatever judge planned): POI coverage (the keyframe rendered along the *flown*
+  camera direction at each visit sees the POI with ground-truth saliency > 0.5), relation
+  satisfaction (the visit position satisfies the POI's relation; in_front of an object without
+  an annotated front is unknown and left out), per POI the distance to its box and its apparent
+  size at the visit;
+* coverage as the paper measures it: the fraction of mesh triangles seen from at least one
+  roadmap view (``coverage_roadmap``), beside the fraction the flown keyframes see
+  (``faces_seen``); order satisfied (ordered POIs are visited in order);
 * VLM calls, images, tokens and seconds (from the backend's usage).
 """
 
@@ -16,7 +21,8 @@ from __future__ import annotations
 import numpy as np
 
 from .orient import max_yaw_rate
-from .relations import relation_holds
+from .eval.truth import apparent_size_deg
+from .relations import Box, box_distance, relation_truth
 from .render import Camera, View, render
 from .segment import SALIENCY_THRESHOLD, GroundTruthSegmenter
 
@@ -50,12 +56,6 @@ def integrated_jerk(traj, n: int = 2000) -> float:
     return float(np.trapezoid(j, t))
 
 
-def polyline_metrics(points: np.ndarray) -> dict:
-    """Length (m) and steps of a piecewise-linear path."""
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    return {"length_m": float(seg.sum()), "steps": int((seg > 1e-9).sum())}
-
-
 def keyframe_camera(position, direction, size: tuple[int, int] = (512, 384), fov_y_deg: float = 50.0) -> Camera:
     return Camera.from_direction(position, direction, (0, 0, 1), fov_y_deg, size[0], size[1])
 
@@ -67,13 +67,18 @@ def ground_truth_visits(scene, task, visit_positions, visit_directions, size=(51
     for poi, p, d in zip(task.pois, visit_positions, visit_directions):
         obj = scene.find_object(poi.name)
         if obj is None:
-            out.append({"poi": poi.name, "seen": None, "relation_ok": None, "saliency": None, "view": None})
+            out.append({"poi": poi.name, "seen": None, "relation_ok": None, "saliency": None, "distance_m": None,
+                        "apparent_size_deg": None, "view": None})
             continue
         view = render(scene, keyframe_camera(p, d, size, fov_y_deg))
         s = seg.segment(view, obj.name, scene)
-        ok = bool(relation_holds(np.asarray(p)[None], obj, poi.relation, scene.diagonal)[0])
+        truth = relation_truth(np.asarray(p)[None], Box.of(obj), poi.relation)
+        ok = None if truth is None else bool(truth[0])
         out.append({"poi": poi.name, "seen": bool(s.saliency > SALIENCY_THRESHOLD), "relation_ok": ok,
-                    "saliency": round(float(s.saliency), 4), "view": view})
+                    "saliency": round(float(s.saliency), 4),
+                    "distance_m": round(float(box_distance(np.asarray(p)[None], obj.bounds)[0]), 3),
+                    "apparent_size_deg": round(float(apparent_size_deg(np.asarray(p)[None], obj)[0]), 2),
+                    "view": view})
     return out
 
 
@@ -117,11 +122,14 @@ def plan_metrics(plan) -> dict:
         gt = plan.ground_truth
         known = [g for g in gt if g["seen"] is not None]
         m["poi_coverage"] = float(np.mean([g["seen"] for g in known])) if known else None
-        m["relation_satisfaction"] = float(np.mean([g["relation_ok"] for g in known])) if known else None
+        rel = [g["relation_ok"] for g in known if g["relation_ok"] is not None]
+        m["relation_satisfaction"] = float(np.mean(rel)) if rel else None
         m["faces_seen"] = faces_seen(plan.scene, [g["view"] for g in known])
         m["per_poi"] = [{k: v for k, v in g.items() if k != "view"} for g in gt]
     else:
         m["poi_coverage"] = m["relation_satisfaction"] = m["faces_seen"] = None
+    fs = getattr(plan.perception, "faces_seen", None)
+    m["coverage_roadmap"] = float(fs.mean()) if fs is not None and fs.size else None
     u = plan.vlm.usage
     m["vlm"] = {"backend": plan.vlm.spec, "calls": u.calls, "calls_perceive": plan.perception.calls,
                 "calls_smooth": plan.smoothed.calls, "images": u.images, "prompt_tokens": u.prompt_tokens,
@@ -137,9 +145,11 @@ def clip_scores(plan, model_path: str | None) -> dict | None:
     from .clip_score import poi_clip_scores
 
     views = {}
-    for g, c in zip(plan.ground_truth, plan.route.visits):
+    by_poi = {c.poi: c for c in plan.route.visits}
+    for g in plan.ground_truth:  # each POI with its own flown keyframe and its own candidate's view
         imgs = [g["view"].rgb] if g.get("view") is not None else []
-        if c.keyframe is not None:
+        c = by_poi.get(g["poi"])
+        if c is not None and c.keyframe is not None:
             imgs.append(c.keyframe)
         views[g["poi"]] = imgs
     return poi_clip_scores(views, model_path)

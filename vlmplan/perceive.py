@@ -15,10 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import NoCandidates
-from .prm import Roadmap
+from .locate import PointPool, mask_points, mask_target, relation_viewpoints
+from .prm import Roadmap, extend_roadmap, refinement_samples
+from .relations import Box
 from .render import six_views
 from .scene import Scene
-from .segment import SALIENCY_THRESHOLD, GroundTruthSegmenter, Segmenter
+from .segment import SALIENCY_THRESHOLD, GroundTruthSegmenter, Segmenter, best_view
 from .task import POI, Task
 from .vlm.base import VLM, Judgement, JudgeMode, JudgeQuery
 
@@ -79,6 +81,13 @@ class Perception:
     seconds: float
     mode: str = "batched"
     extra: dict = field(default_factory=dict)
+    located: tuple[Box | None, ...] = ()
+    """Per POI, the box located from the segmenter's masks in views the judge said show it
+    (vlmplan.locate), or None; never from annotations."""
+    mask_points: tuple[np.ndarray, ...] = ()
+    """Per POI, (m, 3) metres: the lifted mask points behind ``located`` (a bounded sample)."""
+    faces_seen: np.ndarray | None = None
+    """(n_faces,) bool: triangles that appear in at least one roadmap view (paper IV coverage)."""
 
     def for_poi(self, name: str) -> tuple[Candidate, ...]:
         for p, c in zip(self.task.pois, self.candidates):
@@ -103,33 +112,9 @@ def _progress(total: int, enabled: bool, desc: str):
     return tqdm(total=total, desc=desc, leave=False)
 
 
-def _segment_best(segmenter: Segmenter, views, name: str, scene):
-    best_i, best = 0, None
-    for i, v in enumerate(views):
-        s = segmenter.segment(v, name, scene)
-        if best is None or s.saliency > best.saliency:
-            best_i, best = i, s
-    return best_i, best
-
-
 def is_candidate(judgement: Judgement, seg, threshold: float = SALIENCY_THRESHOLD) -> bool:
     """The paper's indicator: visible, relation holds, saliency above threshold in some view."""
     return bool(judgement.yes and seg is not None and seg.saliency > threshold)
-
-
-def mask_target(view, seg) -> np.ndarray | None:
-    """(3,) mean world point of the mask pixels (from the depth buffer), or None."""
-    if seg is None or seg.centroid is None:
-        return None
-    rows, cols = np.nonzero(seg.mask & np.isfinite(view.depth))
-    if len(rows) == 0:
-        return None
-    cam = view.camera
-    K = cam.K
-    z = view.depth[rows, cols]
-    pc = np.stack([(cols + 0.5 - K[0, 2]) / K[0, 0] * z, (rows + 0.5 - K[1, 2]) / K[1, 1] * z, z], 1)
-    pw = pc @ cam.T_world_cam[:3, :3].T + cam.position
-    return pw.mean(axis=0)
 
 
 def perceive(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: PerceiveConfig = PerceiveConfig(),
@@ -154,6 +139,13 @@ def perceive(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: Perce
         visible[:first], rel[:first], sal[:first] = previous.visible, previous.relation_ok, previous.saliency
         found = [list(c) for c in previous.candidates]
         calls_before, seconds_before = previous.calls, previous.seconds
+    pool = PointPool(k, seed=roadmap.config.seed)
+    faces = np.zeros(scene.n_faces, bool)
+    if previous is not None:
+        for j, pts in enumerate(previous.mask_points):
+            pool.add(j, pts)
+        if previous.faces_seen is not None:
+            faces |= previous.faces_seen
     calls0 = vlm.usage.calls
     t0 = time.perf_counter()
     bar = _progress(n - first, progress, f"judging {n - first} nodes x {k} POIs")
@@ -163,12 +155,17 @@ def perceive(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: Perce
         queries = [JudgeQuery(tuple(v), tuple(pois), request, tuple(roadmap.nodes[i])) for v, i in zip(all_views, idx)]
         answers = vlm.judge_many(queries, scene=scene if vlm.needs_scene else None, mode=config.mode, progress=bar)
         for i, views, judgements in zip(idx, all_views, answers):
+            for v in views:
+                f = v.face_id[v.face_id >= 0]
+                faces[f] = True
             for j, (p, jd) in enumerate(zip(pois, judgements)):
                 visible[i, j], rel[i, j] = jd.visible, jd.relation_ok
-                if not jd.yes:
+                if not jd.visible:
                     continue
-                vi, seg = _segment_best(segmenter, views, p.name, scene)
+                vi, seg = best_view(segmenter, views, p.name, scene)
                 sal[i, j] = seg.saliency if seg is not None else 0.0
+                if seg is not None and seg.saliency > 0:
+                    pool.add(j, mask_points(views[vi], seg, max_points=500))
                 if is_candidate(jd, seg, config.saliency_threshold):
                     found[j].append(Candidate(
                         p.name, j, i, roadmap.nodes[i].copy(), vi, float(seg.saliency), seg.centroid,
@@ -178,7 +175,8 @@ def perceive(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: Perce
     result = Perception(task, tuple(tuple(c) for c in found), visible, rel, sal,
                         calls_before + vlm.usage.calls - calls0, seconds_before + time.perf_counter() - t0,
                         config.mode, {"refined_nodes": (previous.extra.get("refined_nodes", 0) if previous else 0)
-                                      + (n - first if previous else 0)})
+                                      + (n - first if previous else 0)},
+                        pool.boxes(), tuple(pool.points), faces)
     if require_all:
         for p, cs in zip(pois, result.candidates):
             if not cs:
@@ -189,26 +187,33 @@ def perceive(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: Perce
 def refine(scene: Scene, roadmap: Roadmap, perception: Perception, vlm: VLM, config: PerceiveConfig,
            rounds: int = 2, max_new: int = 40, segmenter: Segmenter | None = None, request: str | None = None,
            progress: bool = True, seed: int = 0) -> tuple[Roadmap, Perception]:
-    """Add roadmap nodes where a POI has no candidate yet, guided by the judge's partial answers.
+    """Add roadmap nodes for POIs without a candidate yet, from the judge's and segmenter's answers.
 
-    Seeds are nodes where the judge said the POI is visible or its relation holds (not both with
-    saliency); new free nodes are sampled within one spacing of them, at half the spacing, joined
-    to the roadmap and judged. Uses only the judge's answers, never the scene's annotations.
+    A POI that some view showed has a located box (vlmplan.locate): new nodes are drawn where its
+    relation can hold with respect to that box. A POI never located falls back to nodes within
+    one spacing of the nodes where the judge said it is visible or its relation holds. New nodes
+    are joined to the roadmap and judged like every other. Uses no annotations.
     """
-    from .prm import extend_roadmap, refinement_samples
-
     rng = np.random.default_rng(seed)
     for r in range(rounds):
         missing = [j for j, c in enumerate(perception.candidates) if not c]
         if not missing:
             break
+        per_poi = max(4, max_new // len(missing))
+        new: list[np.ndarray] = []
         hint = np.zeros(roadmap.n, bool)
         for j in missing:
-            hint |= perception.visible[:, j] | perception.relation_ok[:, j]
-        if not hint.any():
+            box = perception.located[j] if perception.located else None
+            if box is not None:
+                new.append(relation_viewpoints(scene, roadmap, box, perception.task.pois[j].relation, per_poi, rng))
+            else:
+                hint |= perception.visible[:, j] | perception.relation_ok[:, j]
+        if hint.any():
+            spacing = roadmap.spacing / (2 ** (r + 1))
+            new.append(refinement_samples(scene, roadmap, roadmap.nodes[hint], roadmap.spacing, spacing, max_new, rng))
+        pts = np.concatenate(new) if new else np.zeros((0, 3))
+        if len(pts) == 0:
             break
-        spacing = roadmap.spacing / (2 ** (r + 1))
-        pts = refinement_samples(scene, roadmap, roadmap.nodes[hint], roadmap.spacing, spacing, max_new, rng)
         roadmap, added = extend_roadmap(scene, roadmap, pts)
         if len(added) == 0:
             continue
@@ -225,7 +230,7 @@ def check_position(scene: Scene, position, poi: POI, vlm: VLM, segmenter: Segmen
     jd = vlm.judge(views, [poi], request, scene=scene if vlm.needs_scene else None, mode="per_poi")[0]
     if not jd.yes:
         return False, jd, None, None
-    vi, seg = _segment_best(segmenter, views, poi.name, scene)
+    vi, seg = best_view(segmenter, views, poi.name, scene)
     ok = is_candidate(jd, seg, config.saliency_threshold)
     return ok, jd, (vi, seg), (mask_target(views[vi], seg) if ok else None)
 

@@ -163,56 +163,54 @@ def relation_truth(points: np.ndarray, box, relation: str, cfg: RelationConfig =
 
 def sample_region(box, relation: str, n: int, rng: np.random.Generator, cfg: RelationConfig = RelationConfig(),
                   sides: np.ndarray | None = None) -> np.ndarray:
-    """(n, 3) viewpoints where ``relation`` holds for ``box`` at a good inspection distance.
+    """(n, 3) viewpoints where ``relation`` holds for ``box``, spread from close to the box out to
+    ``inspect_range`` (biased toward close: the offset from the box grows with the square of a
+    uniform draw).
 
-    Distances from the centre are drawn between the bounding-sphere radius plus a little and
-    ``inspect_range`` (uniform in the subtended angle between ``min_subtended_deg`` and 60
-    degrees). over: above the top within the grown footprint; inside: within the box; in_front:
-    in the 45-degree cone of the front, or, when the box has no front, of each of ``sides``
-    (default the four horizontal axis directions; the judge decides which side is the front);
-    around / arbitrary: a ring around the box between its bottom and well above its top.
-    Every sample satisfies the relation (in_front without a front: for one of the sides).
+    over: above the top within the grown footprint; inside: within the box; in_front: in the
+    45-degree cone of the front, or, when the box has no front, of each of ``sides`` (default
+    the four horizontal axis directions: the judge decides which side is the front); around /
+    arbitrary: around the box, from its bottom to above its top. Every sample satisfies the
+    relation (in_front without a front: for one of the sides).
     """
     _check(relation)
     b = Box.of(box)
     lo, hi = b.bounds
-    c, r = b.center, max(b.radius, 1e-6)
-    far = inspect_range(b, cfg)
-    ang = rng.uniform(np.radians(cfg.min_subtended_deg), np.radians(60.0), n)
-    dist = np.clip(r / np.sin(ang / 2.0), 1.05 * r, far * 0.999)
+    c, half = b.center, 0.5 * b.size
+    far = inspect_range(b, cfg) * 0.999
+    u2 = rng.random(n) ** 2
     if relation == "inside":
         return lo + rng.random((n, 3)) * (hi - lo)
     if relation == "over":
         grow = cfg.footprint_growth * (hi[:2] - lo[:2])
         xy = (lo[:2] - grow) + rng.random((n, 2)) * (hi[:2] - lo[:2] + 2 * grow)
-        dz2 = dist**2 - np.sum((xy - c[:2]) ** 2, axis=1)
-        z = c[2] + np.sqrt(np.maximum(dz2, 0.0))
-        z = np.maximum(z, hi[2] + 0.05 * max(b.size[2], 0.1))
-        return np.column_stack([xy, np.minimum(z, c[2] + far * 0.999)])
+        z_max = c[2] + np.sqrt(np.maximum(far**2 - np.sum((xy - c[:2]) ** 2, axis=1), 0.0))
+        z_min = hi[2] + 0.02 * max(b.radius, 1e-3)
+        z = z_min + u2 * np.maximum(z_max - z_min, 0.0)
+        return np.column_stack([xy, z])
     if relation == "in_front":
         axes = [b.front / np.linalg.norm(b.front)] if b.front is not None else list(
             np.asarray(sides, float) if sides is not None else np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0.0]]))
         out = np.zeros((n, 3))
-        half = np.radians(cfg.front_half_angle_deg) * 0.9
+        half_angle = np.radians(cfg.front_half_angle_deg) * 0.95
         for i in range(n):
             f = axes[i % len(axes)]
-            ext = float(np.abs(f) @ (0.5 * b.size))
+            ext = float(np.abs(f) @ half)
             u = _perpendicular(f)
             w = np.cross(f, u)
-            theta, phi = half * np.sqrt(rng.random()), rng.uniform(0, 2 * np.pi)
+            theta, phi = half_angle * np.sqrt(rng.random()), rng.uniform(0, 2 * np.pi)
             d = np.cos(theta) * f + np.sin(theta) * (np.cos(phi) * u + np.sin(phi) * w)
-            dd = max(dist[i], 1.05 * ext / max(np.cos(theta), 1e-3))
-            out[i] = c + min(dd, far * 0.999) * d
+            near = 1.02 * ext / max(np.cos(theta), 1e-3) + 0.02 * b.radius
+            out[i] = c + (near + u2[i] * max(far - near, 0.0)) * d
         return out
-    # around / arbitrary: a ring outside the box
+    # around / arbitrary: leave the box along a random direction, then go a little or a lot further
     az = rng.uniform(0, 2 * np.pi, n)
-    z = rng.uniform(lo[2], hi[2] + 0.5 * max(b.size[2], r), n)
-    horiz = np.sqrt(np.maximum(dist**2 - (z - c[2]) ** 2, 0.0))
-    horiz = np.maximum(horiz, 0.5 * np.linalg.norm(b.size[:2]) * 1.05 + 1e-3)
-    p = np.column_stack([c[0] + horiz * np.cos(az), c[1] + horiz * np.sin(az), z])
-    keep = np.linalg.norm(p - c, axis=1) <= far * 0.999
-    p[~keep] = c + (p[~keep] - c) / np.linalg.norm(p[~keep] - c, axis=1, keepdims=True) * far * 0.99
-    return p
+    el = np.arcsin(rng.uniform(-0.3, 0.8, n))
+    d = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    with np.errstate(divide="ignore"):
+        exit_t = np.min(np.where(np.abs(d) > 1e-12, half / np.abs(d), np.inf), axis=1)
+    near = exit_t * 1.02 + 0.02 * b.radius
+    return c + (near + u2 * np.maximum(far - near, 0.0))[:, None] * d
 
 
 def _perpendicular(f: np.ndarray) -> np.ndarray:

@@ -1,0 +1,102 @@
+"""Locating a POI in 3-D from the segmenter's masks, and viewpoints where its relation can hold.
+
+Every view a judge says shows the POI, and in which the chosen segmenter finds it, gives a set
+of 3-D points: the mask's pixels lifted with the view's depth buffer. Their robust box (the
+1st-99th percentile on each axis, over all such views) is the POI's **located box**. It uses
+the judge's and the segmenter's outputs only, never the scene's annotations; with the
+ground-truth segmenter the masks happen to be exact, with GroundedSAM or the judge's own
+boxes they are what those models saw. A located box is usually smaller than the object (only
+visible surfaces contribute) and has no front; :func:`relation_viewpoints` therefore asks for
+viewpoints where the relation can hold with respect to it: above it for over, a ring for
+around, each of the four horizontal sides for in_front (the judge decides which is the front),
+inside it for inside. Those viewpoints become roadmap nodes and are judged like any other.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .geometry import collider, flight_region
+from .relations import Box, RelationConfig, sample_region
+
+
+def mask_points(view, seg, max_points: int = 2000, rng: np.random.Generator | None = None) -> np.ndarray:
+    """(m, 3) metres, world frame: the mask's pixels with a finite depth, lifted to 3-D
+    (at most ``max_points``, an even subsample)."""
+    if seg is None or seg.mask is None or not seg.mask.any():
+        return np.zeros((0, 3))
+    rows, cols = np.nonzero(seg.mask & np.isfinite(view.depth))
+    if len(rows) == 0:
+        return np.zeros((0, 3))
+    if len(rows) > max_points:
+        pick = np.linspace(0, len(rows) - 1, max_points).astype(int)
+        rows, cols = rows[pick], cols[pick]
+    cam = view.camera
+    K = cam.K
+    z = view.depth[rows, cols]
+    pc = np.stack([(cols + 0.5 - K[0, 2]) / K[0, 0] * z, (rows + 0.5 - K[1, 2]) / K[1, 1] * z, z], 1)
+    return pc @ cam.T_world_cam[:3, :3].T + cam.position
+
+
+def mask_target(view, seg) -> np.ndarray | None:
+    """(3,) metres: the mean 3-D point of the mask (where the camera should look), or None."""
+    pts = mask_points(view, seg, max_points=100_000)
+    return pts.mean(axis=0) if len(pts) else None
+
+
+def locate(points: np.ndarray, trim: float = 0.01, min_points: int = 20) -> Box | None:
+    """The robust box (trimmed ``trim`` on each side of each axis) of 3-D points (m, 3), or None
+    with fewer than ``min_points``."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    if len(p) < min_points:
+        return None
+    lo = np.quantile(p, trim, axis=0)
+    hi = np.quantile(p, 1.0 - trim, axis=0)
+    return Box(np.stack([lo, np.maximum(hi, lo + 1e-3)]))
+
+
+class PointPool:
+    """Per-POI accumulation of mask points (bounded memory: a seeded reservoir per POI)."""
+
+    def __init__(self, k: int, capacity: int = 20_000, seed: int = 0):
+        self.points = [np.zeros((0, 3)) for _ in range(k)]
+        self.seen = [0] * k
+        self.capacity = capacity
+        self.rng = np.random.default_rng(seed)
+
+    def add(self, j: int, pts: np.ndarray) -> None:
+        if len(pts) == 0:
+            return
+        self.seen[j] += len(pts)
+        both = np.concatenate([self.points[j], pts])
+        if len(both) > self.capacity:
+            both = both[self.rng.choice(len(both), self.capacity, replace=False)]
+        self.points[j] = both
+
+    def boxes(self) -> tuple[Box | None, ...]:
+        return tuple(locate(p) for p in self.points)
+
+
+def relation_viewpoints(scene, roadmap, box: Box, relation: str, n: int, rng: np.random.Generator,
+                        cfg: RelationConfig = RelationConfig(), min_gap: float | None = None) -> np.ndarray:
+    """(<= n, 3) free viewpoints in the flight region where ``relation`` can hold for the located
+    ``box``, at least ``min_gap`` (default a quarter of the roadmap spacing) from every roadmap
+    node and from each other."""
+    region = flight_region(scene)
+    pts = sample_region(box, relation, 30 * n, rng, cfg)
+    pts = pts[np.all((pts >= region[0]) & (pts <= region[1]), axis=1)]
+    if len(pts) == 0:
+        return pts
+    pts = pts[collider(scene).points_free(pts, 2.0 * roadmap.margin)]
+    gap = roadmap.spacing / 4.0 if min_gap is None else min_gap
+    if len(pts) and roadmap.n:
+        d, _ = cKDTree(roadmap.nodes).query(pts)
+        pts = pts[d >= gap]
+    kept: list[np.ndarray] = []
+    for p in pts:
+        if all(np.linalg.norm(p - q) >= gap for q in kept):
+            kept.append(p)
+        if len(kept) >= n:
+            break
+    return np.array(kept).reshape(-1, 3)
