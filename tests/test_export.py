@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from vlmplan.errors import ExportError, VlmplanError
 from vlmplan.export import (
-    direction_from_yaw_pitch,
+    direction_from_heading_pitch,
     export_plan,
     flight_points,
     geodetic_to_local,
@@ -24,7 +24,7 @@ from vlmplan.export import (
     to_csv,
     to_qgc,
     to_tello,
-    yaw_pitch,
+    heading_pitch,
 )
 
 ORIGIN = (47.397, 8.545, 488.0)
@@ -150,14 +150,14 @@ def haversine_m(lat1, lon1, lat2, lon2, r: float = 6371008.8) -> np.ndarray:
     ((0, 0, 2), 0, 90), ((0, 3, math.sqrt(3) * 3), 0, 60),
 ])
 def test_yaw_pitch_hand_cases(d, yaw, pitch):
-    y, p = yaw_pitch(np.array([d], float))
+    y, p = heading_pitch(np.array([d], float))
     assert y.shape == (1,) and p.shape == (1,)
     assert y[0] == pytest.approx(yaw, abs=1e-9)
     assert p[0] == pytest.approx(pitch, abs=1e-9)
 
 
 def test_yaw_is_in_0_360_for_directions_just_west_of_north():
-    y, _ = yaw_pitch(np.array([[-1e-18, 1.0, 0.0], [-1e-9, 1.0, 0.0]]))
+    y, _ = heading_pitch(np.array([[-1e-18, 1.0, 0.0], [-1e-9, 1.0, 0.0]]))
     assert np.all((y >= 0) & (y < 360))
 
 
@@ -167,23 +167,23 @@ unit_like = st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 3).filter(lambda v:
 @given(st.lists(unit_like, min_size=1, max_size=20))
 def test_direction_yaw_pitch_direction_round_trip(vs):
     d = np.array(vs)
-    yaw, pitch = yaw_pitch(d)
+    yaw, pitch = heading_pitch(d)
     assert np.all((yaw >= 0) & (yaw < 360)) and np.all((pitch >= -90) & (pitch <= 90))
-    np.testing.assert_allclose(direction_from_yaw_pitch(yaw, pitch), _unit(d), atol=1e-9)
+    np.testing.assert_allclose(direction_from_heading_pitch(yaw, pitch), _unit(d), atol=1e-9)
 
 
 @given(st.floats(0, 359.999), st.floats(-89, 89))
 def test_yaw_pitch_direction_yaw_pitch_round_trip(yaw, pitch):
-    y, p = yaw_pitch(direction_from_yaw_pitch(yaw, pitch)[None])
+    y, p = heading_pitch(direction_from_heading_pitch(yaw, pitch)[None])
     assert abs(((y[0] - yaw + 180) % 360) - 180) < 1e-7
     assert p[0] == pytest.approx(pitch, abs=1e-7)
 
 
 def test_yaw_pitch_rejects_bad_input():
     with pytest.raises(ExportError):
-        yaw_pitch(np.zeros((2, 3)))
+        heading_pitch(np.zeros((2, 3)))
     with pytest.raises(ExportError):
-        yaw_pitch(np.ones((2, 2)))
+        heading_pitch(np.ones((2, 2)))
 
 
 # ------------------------------------------------------------------------------ CSV
@@ -199,7 +199,7 @@ def test_csv_parses_and_matches_samples():
     got = np.array([[float(r[k]) for k in ("t", "x", "y", "z", "yaw_deg", "pitch_deg")] for r in rows])
     np.testing.assert_allclose(got[:, 0], tr["t"], atol=1e-6)
     np.testing.assert_allclose(got[:, 1:4], tr["position"], atol=1e-6)
-    yaw, pitch = yaw_pitch(np.array(tr["direction"]))
+    yaw, pitch = heading_pitch(np.array(tr["direction"]))
     np.testing.assert_allclose(got[:, 4], yaw, atol=1e-4)
     np.testing.assert_allclose(got[:, 5], pitch, atol=1e-4)
     # Camera looks at the tower axis from (r cos th, r sin th): heading of (-cos th, -sin th).
@@ -331,10 +331,10 @@ def test_qgc_visits_have_waypoints_roi_and_gimbal_items():
         else:
             assert items[i - 1]["command"] == 1000 and items[i + 1]["command"] != 197
             k = plan["trajectory"]["t"].index(visit["t"])
-            _, pitch = yaw_pitch(np.array([plan["trajectory"]["direction"][k]]))
+            _, pitch = heading_pitch(np.array([plan["trajectory"]["direction"][k]]))
             assert items[i - 1]["params"][0] == pytest.approx(pitch[0], abs=0.01)
         k = plan["trajectory"]["t"].index(visit["t"])
-        yaw, _ = yaw_pitch(np.array([plan["trajectory"]["direction"][k]]))
+        yaw, _ = heading_pitch(np.array([plan["trajectory"]["direction"][k]]))
         assert items[i]["params"][3] == pytest.approx(yaw[0], abs=0.01)
     n_roi = sum(1 for v in looks.values() if v is not None)
     assert sum(it["command"] == 195 for it in items) == n_roi
@@ -391,7 +391,7 @@ def check_tello_grammar(cmds: list[str]) -> None:
 
 def _start(plan: dict, cmds_yaw: float | None = None) -> tuple[np.ndarray, float]:
     p0 = np.array(plan["trajectory"]["position"][0])
-    yaw = yaw_pitch(np.array([plan["trajectory"]["direction"][0]]))[0][0] if cmds_yaw is None else cmds_yaw
+    yaw = heading_pitch(np.array([plan["trajectory"]["direction"][0]]))[0][0] if cmds_yaw is None else cmds_yaw
     return p0, float(yaw)
 
 

@@ -15,7 +15,7 @@ from vlmplan.prm import RoadmapConfig, build_roadmap
 from vlmplan.relations import relation_holds
 from vlmplan.render import six_views
 from vlmplan.scenes import data_dir, load_builtin, scene_entry, scene_names
-from vlmplan.segment import GroundTruthSegmenter
+from vlmplan.segment.ground_truth import GroundTruthSegmenter
 from vlmplan.task import POI, Task
 from vlmplan.vlm import make_vlm
 

@@ -292,7 +292,7 @@ def test_missing_model_or_adapter_is_backend_unavailable(tmp_path, qwen_dir):
 
 
 def test_import_vlmplan_stays_light():
-    code = ("import sys, vlmplan, vlmplan.vlm, vlmplan.vlm.hf, vlmplan.segment_hf, vlmplan.clip_score; "
+    code = ("import sys, vlmplan, vlmplan.vlm, vlmplan.vlm.hf, vlmplan.segment.groundedsam, vlmplan.clip_score; "
             "heavy = [m for m in ('torch', 'transformers', 'peft') if m in sys.modules]; "
             "assert not heavy, heavy")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

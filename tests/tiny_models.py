@@ -3,7 +3,7 @@
 Each ``make_tiny_*`` writes a directory that loads with ``from_pretrained`` exactly like a real
 checkpoint (config, safetensors weights, tokenizer built with the ``tokenizers`` library, the PIL
 image processor's config), so the real loading and inference code of ``vlmplan.vlm.hf``,
-``vlmplan.segment_hf`` and ``vlmplan.clip_score`` runs end to end. The weights are random: these
+``vlmplan.segment.groundedsam`` and ``vlmplan.clip_score`` runs end to end. The weights are random: these
 models prove the plumbing, never the perception. Each builds in well under a second.
 """
 

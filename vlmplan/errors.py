@@ -61,6 +61,15 @@ class NoCandidates(PerceptionError):
         )
 
 
+class SegmenterError(PerceptionError):
+    """A segmenter that cannot run: unknown spec, missing weights, a scene it cannot serve."""
+
+
+class UnknownSegmenter(SegmenterError):
+    def __init__(self, spec: str, available: Iterable[str]):
+        super().__init__(f"unknown segmenter {spec!r}; available: {_options(available)}")
+
+
 class InfeasibleRoute(VlmplanError):
     """The routing problem has no solution (empty cluster, impossible order, unreachable nodes)."""
 

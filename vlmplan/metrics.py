@@ -24,7 +24,8 @@ from .orient import max_yaw_rate
 from .eval.truth import apparent_size_deg
 from .relations import Box, box_distance, relation_truth
 from .render import Camera, View, render
-from .segment import SALIENCY_THRESHOLD, GroundTruthSegmenter
+from .segment import SALIENCY_THRESHOLD
+from .segment.ground_truth import GroundTruthSegmenter
 
 
 def curvature(velocity: np.ndarray, acceleration: np.ndarray, v_eps: float = 1e-6) -> np.ndarray:

@@ -22,13 +22,25 @@ the paper's ``tau_o(t) = Slerp(b^1(t) theta^1, ..., b^{d+1}(t) theta^{d+1})``:
   barycentric coordinates; for the positive weights used here the spherical mean is the standard
   equivalent choice.)
 
+**The camera schedule** (:func:`camera_schedule`, a stage of :func:`vlmplan.plan`). A waypoint
+that serves one POI is flown through with one key direction at its time. A waypoint that serves
+several POIs is a stop (:func:`dwell_times`; the trajectory hovers there, see
+:func:`vlmplan.trajopt.optimize_with_dwells`): the camera holds each POI for ``hold_s`` seconds,
+in the order the route visits them, turning between them no faster than the vehicle's yaw rate
+allows (:func:`turn_time`). A held POI has two keys with the same direction (start and end of its
+hold) and its visit time is the middle of the hold, so at every visit time the flown camera points
+exactly at that POI's target. If the blended directions would still turn faster than the limit,
+the whole flight is slowed uniformly (:func:`yaw_rate_scale`).
+
 Angles: :func:`yaw_pitch` is mathematical: yaw is ``atan2(y, x)`` in degrees, measured in the
 world x-y plane from +x counter-clockwise, in (-180, 180]; pitch is the elevation in [-90, 90],
-negative looking down. (:mod:`vlmplan.export` uses compass headings instead: 0 = north = +y,
+negative looking down. (:func:`vlmplan.export.heading_pitch` uses compass headings instead: 0 = north = +y,
 clockwise; convert with ``compass = (90 - yaw) % 360``.)
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -36,7 +48,8 @@ from .errors import TrajectoryError
 from .trajectory import Trajectory, bernstein
 
 __all__ = ["poi_directions", "blend_directions", "travel_directions", "spherical_mean", "bump",
-           "yaw_pitch", "yaw_rate"]
+           "yaw_pitch", "yaw_rate", "max_yaw_rate", "CameraConfig", "CameraSchedule", "turn_time", "dwell_times",
+           "camera_schedule", "yaw_rate_scale"]
 
 
 def _normalise(v: np.ndarray, what: str = "direction") -> np.ndarray:
@@ -186,3 +199,124 @@ def max_yaw_rate(dirs: np.ndarray, t: np.ndarray, min_horizontal: float = 0.25) 
     horizontal = np.linalg.norm(np.asarray(dirs)[:, :2], axis=1) > min_horizontal
     rate = np.abs(yaw_rate(dirs, t))[horizontal[:-1] & horizontal[1:]]
     return float(rate.max()) if rate.size else 0.0
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """How the camera visits POIs (paper III-C, last paragraph, plus stops at shared waypoints)."""
+
+    hold_s: float = 2.0
+    """Seconds the camera holds each POI at a waypoint that serves several (or at a hover flight)."""
+    min_turn_s: float = 1.0
+    """Shortest turn between two POIs held at one waypoint, seconds."""
+    window_s: float = 5.0
+    """Blending window (seconds): beyond it from every key the camera looks along the flight."""
+    yaw_margin: float = 0.9
+    """Turns are timed for this fraction of the vehicle's yaw-rate limit."""
+
+    def __post_init__(self):
+        if not (self.hold_s > 0 and self.min_turn_s > 0 and self.window_s > 0 and 0 < self.yaw_margin <= 1):
+            raise TrajectoryError("camera: hold_s, min_turn_s and window_s must be > 0 and yaw_margin in (0, 1]")
+
+
+# the steepest slope of the bump's partition of unity, phi'(s) at s = 1/2 for sum_{k<=3} B_k^7
+_BUMP_PEAK_SLOPE = 35.0 / 16.0
+
+
+def turn_time(d_from: np.ndarray, d_to: np.ndarray, yaw_rate_max_deg_s: float, cfg: CameraConfig = CameraConfig()) -> float:
+    """Seconds to turn the camera from ``d_from`` to ``d_to`` (unit (3,)) within the yaw-rate limit:
+    the blend turns fastest mid-way, at ``35/16`` times the mean rate."""
+    a = np.degrees(np.arccos(np.clip(float(np.dot(d_from, d_to)), -1.0, 1.0)))
+    (y0, _), (y1, _) = yaw_pitch(np.asarray(d_from)[None]), yaw_pitch(np.asarray(d_to)[None])
+    dyaw = abs((float(y1[0] - y0[0]) + 180.0) % 360.0 - 180.0)
+    angle = max(a, dyaw)
+    return max(cfg.min_turn_s, _BUMP_PEAK_SLOPE * angle / (cfg.yaw_margin * yaw_rate_max_deg_s))
+
+
+def _hold_plan(position: np.ndarray, targets: list[np.ndarray], yaw_rate_max: float, cfg: CameraConfig):
+    """Directions, (start, end) offsets of each hold from the arrival, and the total dwell."""
+    dirs = [poi_directions(np.asarray(position, float)[None], np.asarray(t, float)[None])[0] for t in targets]
+    spans, clock = [], 0.0
+    for k, d in enumerate(dirs):
+        if k:
+            clock += turn_time(dirs[k - 1], d, yaw_rate_max, cfg)
+        spans.append((clock, clock + cfg.hold_s))
+        clock += cfg.hold_s
+    return dirs, spans, clock
+
+
+def dwell_times(positions: np.ndarray, pois: tuple[tuple[int, ...], ...], targets: dict[int, np.ndarray],
+                yaw_rate_max_deg_s: float, cfg: CameraConfig = CameraConfig()) -> np.ndarray:
+    """(w,) seconds to hover at each waypoint: the holds and turns of a waypoint serving several
+    POIs (or of the only waypoint of a hover flight), 0 elsewhere."""
+    out = np.zeros(len(positions))
+    for w, serves in enumerate(pois):
+        if len(serves) >= 2 or (len(positions) == 1 and serves):
+            out[w] = _hold_plan(positions[w], [targets[i] for i in serves], yaw_rate_max_deg_s, cfg)[2]
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class CameraSchedule:
+    """Key directions of the camera and the visit of every POI."""
+
+    key_times: np.ndarray
+    """(m,) seconds."""
+    key_dirs: np.ndarray
+    """(m, 3) unit directions."""
+    visit_times: np.ndarray
+    """(k,) seconds: when POI i (Task.pois order) is inspected."""
+    visit_dirs: np.ndarray
+    """(k, 3) unit: the camera direction at each visit (the key direction held then)."""
+    window_s: float
+    """Blending window, seconds."""
+
+    def directions(self, trajectory: Trajectory, t: np.ndarray) -> np.ndarray:
+        """(n, 3) flown camera directions at times t (n,) s."""
+        return blend_directions(trajectory, self.key_times, self.key_dirs, t, window=self.window_s)
+
+    def scaled(self, factor: float) -> CameraSchedule:
+        """The schedule of the same flight flown ``factor`` times slower."""
+        return CameraSchedule(self.key_times * factor, self.key_dirs, self.visit_times * factor, self.visit_dirs,
+                              self.window_s * factor)
+
+
+def camera_schedule(waypoint_times: np.ndarray, positions: np.ndarray, pois: tuple[tuple[int, ...], ...],
+                    targets: dict[int, np.ndarray], dwell_s: np.ndarray, n_pois: int, yaw_rate_max_deg_s: float,
+                    cfg: CameraConfig = CameraConfig()) -> CameraSchedule:
+    """Keys and visits for a flight whose waypoint ``w`` is reached at ``waypoint_times[w]`` and
+    hovered at for ``dwell_s[w]`` (see the module docstring). ``targets[i]``: (3,) metres, the
+    point the camera looks at for POI i."""
+    kt, kd = [], []
+    vt, vd = np.full(n_pois, np.nan), np.zeros((n_pois, 3))
+    for w, serves in enumerate(pois):
+        if not serves:
+            continue
+        t_w = float(waypoint_times[w])
+        if dwell_s[w] > 0:
+            dirs, spans, _ = _hold_plan(positions[w], [targets[i] for i in serves], yaw_rate_max_deg_s, cfg)
+            for i, d, (a, b) in zip(serves, dirs, spans):
+                kt += [t_w + a, t_w + b]
+                kd += [d, d]
+                vt[i], vd[i] = t_w + 0.5 * (a + b), d
+        else:
+            for i in serves:
+                d = poi_directions(positions[w][None], np.asarray(targets[i], float)[None])[0]
+                kt.append(t_w)
+                kd.append(d)
+                vt[i], vd[i] = t_w, d
+    if np.isnan(vt).any():
+        raise TrajectoryError(f"POI(s) {np.flatnonzero(np.isnan(vt)).tolist()} are served by no waypoint")
+    return CameraSchedule(np.array(kt, float), np.array(kd, float).reshape(-1, 3), vt, vd, cfg.window_s)
+
+
+def yaw_rate_scale(trajectory: Trajectory, schedule: CameraSchedule, yaw_rate_max_deg_s: float, n: int = 1500) -> float:
+    """Factor (>= 1) by which to slow the whole flight so the blended camera yaw rate stays within
+    the limit. Yaw is ill-defined looking straight up or down, so samples whose direction is within
+    ~15 degrees of vertical are ignored. Slowing the path and the key times together divides every
+    angular rate by the factor, so one scaling suffices."""
+    if len(schedule.key_times) == 0 or not yaw_rate_max_deg_s or trajectory.duration <= 0:
+        return 1.0
+    t = np.linspace(0.0, trajectory.duration, n)
+    peak = max_yaw_rate(schedule.directions(trajectory, t), t)
+    return max(1.0, 1.02 * peak / yaw_rate_max_deg_s)

@@ -20,7 +20,7 @@ from .prm import Roadmap, extend_roadmap, refinement_samples
 from .relations import Box
 from .render import six_views
 from .scene import Scene
-from .segment import SALIENCY_THRESHOLD, GroundTruthSegmenter, Segmenter, best_view
+from .segment import SALIENCY_THRESHOLD, Segmenter, best_view, default_segmenter_spec, make_segmenter
 from .task import POI, Task
 from .vlm.base import VLM, Judgement, JudgeMode, JudgeQuery
 
@@ -125,7 +125,7 @@ def perceive(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: Perce
     previous: a Perception of the first nodes of this roadmap (before extend_roadmap added
     nodes): only the new nodes are judged and the results are merged.
     """
-    segmenter = segmenter or GroundTruthSegmenter()
+    segmenter = make_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec))
     pois = task.pois
     n, k = roadmap.n, len(pois)
     visible = np.zeros((n, k), bool)
@@ -162,7 +162,7 @@ def perceive(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: Perce
                 visible[i, j], rel[i, j] = jd.visible, jd.relation_ok
                 if not jd.visible:
                     continue
-                vi, seg = best_view(segmenter, views, p.name, scene)
+                vi, seg = best_view(segmenter, views, p.name, scene, jd)
                 sal[i, j] = seg.saliency if seg is not None else 0.0
                 if seg is not None and seg.saliency > 0:
                     pool.add(j, mask_points(views[vi], seg, max_points=500))
@@ -225,12 +225,12 @@ def refine(scene: Scene, roadmap: Roadmap, perception: Perception, vlm: VLM, con
 def check_position(scene: Scene, position, poi: POI, vlm: VLM, segmenter: Segmenter | None = None,
                    config: PerceiveConfig = PerceiveConfig(), request: str | None = None):
     """Re-judge one POI from a new position (used by smoothing): (ok, Candidate-like info)."""
-    segmenter = segmenter or GroundTruthSegmenter()
+    segmenter = make_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec))
     views = six_views(scene, position, config.render_size)
     jd = vlm.judge(views, [poi], request, scene=scene if vlm.needs_scene else None, mode="per_poi")[0]
     if not jd.yes:
         return False, jd, None, None
-    vi, seg = best_view(segmenter, views, poi.name, scene)
+    vi, seg = best_view(segmenter, views, poi.name, scene, jd)
     ok = is_candidate(jd, seg, config.saliency_threshold)
     return ok, jd, (vi, seg), (mask_target(views[vi], seg) if ok else None)
 

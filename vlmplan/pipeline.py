@@ -267,9 +267,6 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
     Segmenter (default: ground truth from the renderer's object ids, which needs annotated
     objects; vlmplan.segment_hf.GroundedSAMSegmenter for real masks).
     """
-    from .segment import GroundTruthSegmenter
-
-    segmenter = segmenter or GroundTruthSegmenter()
     from .metrics import ground_truth_visits, plan_metrics
     from .orient import blend_directions, poi_directions
 
@@ -282,6 +279,10 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         vlm = make_vlm(vlm, **opts)
     if task is None and request is None:
         raise TaskError("give a request (text) or a task")
+    from .segment import default_segmenter_spec, make_segmenter
+
+    segmenter = make_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec))
+    segmenter.check_scene(scene)
     config = dataclasses.replace(config, roadmap=dataclasses.replace(config.roadmap, seed=seed))
     t = time.perf_counter()
     if task is None:
@@ -358,7 +359,7 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
     if scene.objects:
         out.ground_truth = ground_truth_visits(scene, task, vpos, vdir, config.keyframe_size, config.keyframe_fov_deg)
     out.metrics = plan_metrics(out)
-    out.metrics["vlm"]["segmenter"] = type(segmenter).__name__
+    out.metrics["vlm"]["segmenter"] = segmenter.spec
     if config.clip_model:
         from .metrics import clip_scores
 

@@ -26,7 +26,7 @@ Everything public is re-exported here.
 from __future__ import annotations
 
 from ..errors import ExportError
-from .angles import direction_from_yaw_pitch, yaw_pitch
+from .angles import direction_from_heading_pitch, heading_pitch
 from .csv_json import to_csv, to_json
 from .files import FORMATS, SUFFIXES, Format, export_plan, read_plan
 from .geodesy import WGS84_A, WGS84_E2, WGS84_F, geodetic_to_local, local_to_geodetic, radii_of_curvature
@@ -72,7 +72,7 @@ __all__ = [
     # plan validation
     "REQUIRED_KEYS", "TRAJECTORY_KEYS", "validate_plan", "ExportError",
     # angles
-    "direction_from_yaw_pitch", "yaw_pitch",
+    "direction_from_heading_pitch", "heading_pitch",
     # csv / json
     "to_csv", "to_json",
     # resampling

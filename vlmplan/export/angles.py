@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import ExportError
 
 
-def yaw_pitch(direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def heading_pitch(direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Compass yaw and pitch (degrees) of viewing directions in the local x-east, y-north, z-up frame.
 
     Args:
@@ -31,10 +31,10 @@ def yaw_pitch(direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return yaw, pitch
 
 
-def direction_from_yaw_pitch(yaw_deg: np.ndarray, pitch_deg: np.ndarray) -> np.ndarray:
+def direction_from_heading_pitch(yaw_deg: np.ndarray, pitch_deg: np.ndarray) -> np.ndarray:
     """Unit viewing directions (..., 3), local frame, from compass yaw and pitch in degrees.
 
-    The inverse of :func:`yaw_pitch`: ``(cos p sin y, cos p cos y, sin p)``.
+    The inverse of :func:`heading_pitch`: ``(cos p sin y, cos p cos y, sin p)``.
     """
     yaw, pitch = np.radians(np.asarray(yaw_deg, float)), np.radians(np.asarray(pitch_deg, float))
     return np.stack([np.cos(pitch) * np.sin(yaw), np.cos(pitch) * np.cos(yaw), np.sin(pitch)], axis=-1)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ExportError
-from .angles import yaw_pitch
+from .angles import heading_pitch
 from .plan import _samples, validate_plan
 
 
@@ -18,11 +18,11 @@ def to_csv(plan: Mapping[str, Any]) -> str:
     """One row per trajectory sample: ``t,x,y,z,yaw_deg,pitch_deg``.
 
     t in seconds, x/y/z in metres (local frame: east, north, up), yaw/pitch of the camera
-    direction as in :func:`yaw_pitch`. Six decimals for t and positions, four for angles.
+    direction as in :func:`heading_pitch`. Six decimals for t and positions, four for angles.
     """
     validate_plan(plan)
     s = _samples(plan)
-    yaw, pitch = yaw_pitch(s.direction)
+    yaw, pitch = heading_pitch(s.direction)
     lines = ["t,x,y,z,yaw_deg,pitch_deg"]
     for t, (x, y, z), a, b in zip(s.t, s.position, yaw, pitch):
         lines.append(f"{t:.6f},{x:.6f},{y:.6f},{z:.6f},{a:.4f},{b:.4f}")

@@ -9,7 +9,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import ExportError
-from .angles import yaw_pitch
+from .angles import heading_pitch
 from .geodesy import _check_origin, local_to_geodetic
 from .plan import _choice, _samples, validate_plan
 from .resample import _arc_length, flight_points
@@ -51,7 +51,7 @@ def _simple_item(command: int, frame: int, params: Sequence[float | None]) -> di
 
 def _yaw_param(direction: np.ndarray) -> float | None:
     """Compass yaw (deg) for a waypoint's param4, or None (NaN: keep yaw mode) if looking vertically."""
-    yaw, pitch = yaw_pitch(direction[None])
+    yaw, pitch = heading_pitch(direction[None])
     return None if abs(float(pitch[0])) > 89.9 else round(float(yaw[0]), 2)
 
 
@@ -136,7 +136,7 @@ def to_qgc(
             items.append(_simple_item(MAV_CMD_DO_SET_ROI_LOCATION, MAV_FRAME_GLOBAL_RELATIVE_ALT,
                                       [0, 0, 0, 0, rlat, rlon, ralt]))
         elif fp.poi is not None and gimbal != "none":
-            pitch = round(float(yaw_pitch(fp.direction[None])[1][0]), 2)
+            pitch = round(float(heading_pitch(fp.direction[None])[1][0]), 2)
             if gimbal == "gimbal_manager":  # pitch, yaw (0 = ahead, vehicle-relative), rates unset, flags, -, all gimbals
                 items.append(_simple_item(MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, MAV_FRAME_MISSION,
                                           [pitch, 0, None, None, 0, 0, 0]))

@@ -10,7 +10,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import ExportError
-from .angles import _wrap180, yaw_pitch
+from .angles import _wrap180, heading_pitch
 from .plan import _choice, validate_plan
 from .resample import FlightPoint, flight_points
 
@@ -61,8 +61,8 @@ def _poi_yaw(fp: FlightPoint) -> float | None:
     if fp.look_at is not None:
         d = fp.look_at - fp.position
         if math.hypot(d[0], d[1]) > 1e-3:
-            return float(yaw_pitch(d[None])[0][0])
-    yaw, pitch = yaw_pitch(fp.direction[None])
+            return float(heading_pitch(d[None])[0][0])
+    yaw, pitch = heading_pitch(fp.direction[None])
     return None if abs(float(pitch[0])) > 89.9 else float(yaw[0])
 
 
@@ -124,7 +124,7 @@ def to_tello(
         raise ExportError(f"speed_cm_s must be an integer in {lo}..{hi} cm/s, got {speed_cm_s!r}")
     points = flight_points(plan, waypoint_spacing_m)
     if start_yaw_deg is None:
-        start_yaw_deg = float(yaw_pitch(points[0].direction[None])[0][0])
+        start_yaw_deg = float(heading_pitch(points[0].direction[None])[0][0])
     elif not (isinstance(start_yaw_deg, (int, float)) and math.isfinite(start_yaw_deg)):
         raise ExportError(f"start_yaw_deg must be a compass heading in degrees, got {start_yaw_deg!r}")
 

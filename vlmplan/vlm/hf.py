@@ -53,7 +53,7 @@ _WEIGHT_FILES = ("model.safetensors", "model.safetensors.index.json", "pytorch_m
 
 
 # --------------------------------------------------------------------------------------------
-# helpers shared with vlmplan.segment_hf and vlmplan.clip_score
+# helpers shared with vlmplan.segment.groundedsam and vlmplan.clip_score
 # --------------------------------------------------------------------------------------------
 
 def require_torch_transformers(what: str) -> None:

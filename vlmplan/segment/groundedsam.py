@@ -18,7 +18,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from .segment import Segmentation, segmentation_from_mask
+from .types import Segmentation, segmentation_from_mask
 
 _HINT_DINO = "GroundedSAM needs a local GroundingDINO dir (e.g. IDEA-Research/grounding-dino-tiny saved with save_pretrained)"
 _HINT_SAM = "GroundedSAM needs a local SAM dir (e.g. facebook/sam-vit-base saved with save_pretrained)"
@@ -42,7 +42,7 @@ class GroundedSAMSegmenter:
 
     def __init__(self, dino_path, sam_path, box_threshold: float = 0.35, text_threshold: float = 0.25,
                  device: str = "auto", dtype: str = "float32", embedding_cache: int = 8):
-        from .vlm.hf import (dtype_kwarg, load_error, model_dir, pil_image_processor_class,
+        from ..vlm.hf import (dtype_kwarg, load_error, model_dir, pil_image_processor_class,
                              require_torch_transformers, resolve_device, resolve_dtype)
 
         self.dino_path = model_dir(dino_path, "GroundingDINO", _HINT_DINO)
@@ -137,7 +137,12 @@ class GroundedSAMSegmenter:
             mask = cv2.resize(mask.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
         return mask, float(np.clip(iou[k], 0.0, 1.0))
 
-    def segment(self, view, poi_name: str, scene=None) -> Segmentation:
+    spec = "groundedsam"
+
+    def check_scene(self, scene) -> None:
+        """Any scene will do: GroundedSAM sees only the rendered images."""
+
+    def segment(self, view, poi_name: str, scene=None, judgement=None, view_index: int | None = None) -> Segmentation:
         """The POI in one view (a View or an (H, W, 3) uint8 image); ``scene`` is not used (a real
         segmenter sees only pixels)."""
         rgb = np.asarray(getattr(view, "rgb", view), np.uint8)

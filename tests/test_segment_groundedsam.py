@@ -39,7 +39,7 @@ def sam_dir(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def segmenter(dino_dir, sam_dir):
-    from vlmplan.segment_hf import GroundedSAMSegmenter
+    from vlmplan.segment.groundedsam import GroundedSAMSegmenter
 
     # random weights: accept every box so the SAM half always runs
     return GroundedSAMSegmenter(dino_dir, sam_dir, box_threshold=0.0, text_threshold=0.0, device="cpu")
@@ -58,7 +58,7 @@ def view():
 
 
 def test_grounding_text():
-    from vlmplan.segment_hf import grounding_text
+    from vlmplan.segment.groundedsam import grounding_text
 
     assert grounding_text("Water_Tank") == "water tank."
     assert grounding_text("red  box.") == "red box."
@@ -93,7 +93,7 @@ def test_non_square_view_mask_has_the_view_shape(segmenter):
 
 
 def test_no_box_gives_empty_mask(dino_dir, sam_dir, view):
-    from vlmplan.segment_hf import GroundedSAMSegmenter
+    from vlmplan.segment.groundedsam import GroundedSAMSegmenter
 
     strict = GroundedSAMSegmenter(dino_dir, sam_dir, box_threshold=1.0, device="cpu")
     seg = strict.segment(view, "red crate")
@@ -102,7 +102,7 @@ def test_no_box_gives_empty_mask(dino_dir, sam_dir, view):
 
 
 def test_missing_paths_are_backend_unavailable(tmp_path, dino_dir, sam_dir):
-    from vlmplan.segment_hf import GroundedSAMSegmenter
+    from vlmplan.segment.groundedsam import GroundedSAMSegmenter
 
     with pytest.raises(BackendUnavailable, match="GroundingDINO"):
         GroundedSAMSegmenter(tmp_path / "nope", sam_dir)
