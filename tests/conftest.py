@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from vlmplan.scene import Scene, SceneBuilder
+from vlmplan.scene import Scene
+from vlmplan.scenes import SceneBuilder
 
 RED, BLUE, GREEN, YELLOW = (230, 20, 20), (20, 20, 230), (20, 200, 20), (230, 230, 20)
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from vlmplan.scene import SceneBuilder, save_scene
+from vlmplan.scenes import SceneBuilder, save_scene
 
 SMALL = dict(roadmap={"n_samples": 300, "spacing_frac": 0.09}, perceive={"render_size": 64})
 

@@ -68,7 +68,7 @@ def test_poi_scores_max_over_views(clip_dir, images):
 
     from vlmplan.clip_score import clip_score, poi_clip_scores
     from vlmplan.render import six_views
-    from vlmplan.scene import SceneBuilder
+    from vlmplan.scenes import SceneBuilder
 
     b = SceneBuilder("clip_toy")
     b.add(trimesh.creation.box((1.0, 1.0, 1.0)), color=(200, 30, 30), object="crate")

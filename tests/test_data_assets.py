@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vlmplan.scene import load_scene
+from vlmplan.scenes import load_scene
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 FZK = DATA / "fzk_haus.glb"

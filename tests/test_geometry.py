@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree
 from vlmplan import geometry
 from vlmplan.errors import SceneError
 from vlmplan.geometry import Collider, collider, flight_region, sample_surface_covering
-from vlmplan.scene import SceneBuilder
+from vlmplan.scenes import SceneBuilder
 
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 

@@ -15,7 +15,7 @@ from scipy.spatial.distance import pdist
 from vlmplan.errors import DisconnectedRoadmap, RoadmapError
 from vlmplan.geometry import collider, flight_region
 from vlmplan.prm import RoadmapConfig, build_roadmap, default_margin, poisson_sparsify
-from vlmplan.scene import SceneBuilder
+from vlmplan.scenes import SceneBuilder
 
 CFG = RoadmapConfig(n_samples=300)
 

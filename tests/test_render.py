@@ -8,7 +8,7 @@ import trimesh
 from conftest import BLUE, GREEN, RED, YELLOW, build_toy_scene, quad, quadrant_texture
 
 from vlmplan.render import VIEW_NAMES, Camera, View, composite, render, render_many, six_views
-from vlmplan.scene import SceneBuilder
+from vlmplan.scenes import SceneBuilder
 
 COLOURS = {"red": RED, "blue": BLUE, "green": GREEN, "yellow": YELLOW}
 

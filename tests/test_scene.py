@@ -12,7 +12,7 @@ from conftest import BLUE, GREEN, RED, YELLOW, build_toy_scene
 
 from vlmplan import scenes
 from vlmplan.errors import SceneError, UnknownObject, UnknownScene, VlmplanError
-from vlmplan.scene import SceneBuilder, load_scene, save_scene
+from vlmplan.scenes import SceneBuilder, load_scene, save_scene
 
 # ---------------------------------------------------------------------------------------------
 # helpers
@@ -501,7 +501,7 @@ def test_sidecar_flight_bounds_and_water_level_follow_up_axis_and_units(tmp_path
 
     import trimesh as tm
 
-    from vlmplan.scene import load_scene
+    from vlmplan.scenes import load_scene
 
     box = tm.creation.box((100.0, 300.0, 50.0))  # in cm, y up: 3 m tall
     path = tmp_path / "tall.ply"

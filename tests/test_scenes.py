@@ -14,8 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vlmplan.scene import load_scene
-from vlmplan.scenes import load_builtin
+from vlmplan.scenes import load_builtin, load_scene
 
 PROCEDURAL = ("harbor", "stadium", "lab", "bridge", "ship_hull", "city_block")
 BUILD_LIMIT_S = {"city_block": 15.0}

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from vlmplan.render import Camera, render, six_views
-from vlmplan.scene import SceneBuilder
+from vlmplan.scenes import SceneBuilder
 from vlmplan.segment import GroundTruthSegmenter, best_view, object_samples, segmentation_from_mask
 
 SIZE = 128

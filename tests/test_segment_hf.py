@@ -50,7 +50,7 @@ def view():
     import trimesh
 
     from vlmplan.render import six_views
-    from vlmplan.scene import SceneBuilder
+    from vlmplan.scenes import SceneBuilder
 
     b = SceneBuilder("seg_toy")
     b.add(trimesh.creation.box((1.0, 1.0, 1.0)), color=(200, 30, 30), object="crate")

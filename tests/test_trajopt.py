@@ -12,7 +12,7 @@ from vlmplan.errors import ConfigError, TrajectoryError
 from vlmplan.experiments.bench_trajopt import format_table, random_walk
 from vlmplan.geometry import collider
 from vlmplan.metrics import curvature
-from vlmplan.scene import SceneBuilder
+from vlmplan.scenes import SceneBuilder
 from vlmplan.trajopt import TrajoptConfig, build_problem, certify, min_snap_through, optimize_trajectory
 from vlmplan.vehicles import VEHICLES, Vehicle, get_vehicle, limit_ratios, time_scale_for_limits
 

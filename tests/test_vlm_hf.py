@@ -53,7 +53,7 @@ def vlm(qwen_dir):
 def scene():
     import trimesh
 
-    from vlmplan.scene import SceneBuilder
+    from vlmplan.scenes import SceneBuilder
 
     b = SceneBuilder("hf_toy")
     b.add(trimesh.creation.box((1.0, 1.0, 1.0)), color=(200, 30, 30), object="crate")

@@ -22,7 +22,7 @@ from vlmplan.vlm.fake_server import FakeOpenAIServer, Reply, image_urls, user_te
 
 from vlmplan.errors import ApiError, BackendUnavailable, ReplyParseError  # noqa: E402
 from vlmplan.render import six_views  # noqa: E402
-from vlmplan.scene import SceneBuilder  # noqa: E402
+from vlmplan.scenes import SceneBuilder  # noqa: E402
 from vlmplan.task import POI, Task  # noqa: E402
 from vlmplan.vlm import JudgeQuery, make_vlm  # noqa: E402
 from vlmplan.vlm import prompts  # noqa: E402

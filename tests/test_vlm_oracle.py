@@ -11,7 +11,7 @@ import trimesh
 from vlmplan.errors import UnknownBackend, VlmError
 from vlmplan.relations import relation_holds
 from vlmplan.render import six_views
-from vlmplan.scene import SceneBuilder
+from vlmplan.scenes import SceneBuilder
 from vlmplan.task import POI
 from vlmplan.vlm import JudgeQuery, make_vlm
 from vlmplan.vlm.oracle import OracleJudge, SimulatedJudge

@@ -8,8 +8,7 @@ import pytest
 import trimesh
 
 from vlmplan.errors import ExtractionError, TaskError
-from vlmplan.scene import SceneBuilder
-from vlmplan.scenes import data_dir, load_builtin, scene_entry, scene_names
+from vlmplan.scenes import SceneBuilder, data_dir, load_builtin, scene_entry, scene_names
 from vlmplan.task import POI, Task
 from vlmplan.vlm import make_vlm
 from vlmplan.vlm.rules import parse_request

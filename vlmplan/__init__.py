@@ -20,8 +20,8 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     # scenes and geometry
-    "Scene": "scene", "SceneObject": "scene", "SceneBuilder": "scene", "load_scene": "scene",
-    "save_scene": "scene", "scene_names": "scenes", "collider": "geometry", "DistanceField": "geometry",
+    "Scene": "scene", "SceneObject": "scene", "SceneBuilder": "scenes", "load_scene": "scenes",
+    "save_scene": "scenes", "scene_names": "scenes", "collider": "geometry", "DistanceField": "geometry",
     "Camera": "render", "View": "render", "render_view": "render", "six_views": "render", "composite": "render",
     # task and VLMs
     "POI": "task", "Task": "task", "RELATIONS": "task", "load_task": "task", "save_task": "task",

@@ -82,7 +82,7 @@ def _summary(plan, out: Path, seconds: float) -> str:
 
 def _demo(args) -> int:
     from .pipeline import PlanConfig, plan
-    from .scene import load_scene
+    from .scenes import load_scene
 
     t0 = time.perf_counter()
     scene = load_scene(args.scene)
@@ -98,7 +98,7 @@ def _demo(args) -> int:
 
 def _plan(args) -> int:
     from .pipeline import PlanConfig, load_config, plan
-    from .scene import load_scene
+    from .scenes import load_scene
     from .task import load_task
     from .vlm import make_vlm
 
@@ -145,8 +145,7 @@ def _literal(value: str):
 
 
 def _scenes(args) -> int:
-    from .scene import load_scene
-    from .scenes import scene_entry, scene_names
+    from .scenes import load_scene, scene_entry, scene_names
 
     for name in scene_names():
         try:

@@ -21,7 +21,8 @@ from .geometry import collider
 from .perceive import PerceiveConfig, Perception, perceive, refine
 from .prm import Roadmap, RoadmapConfig, build_roadmap
 from .routing import Route, route
-from .scene import Scene, load_scene
+from .scene import Scene
+from .scenes import load_scene
 from .smooth import SmoothConfig, Smoothed, smooth_route
 from .task import Task
 from .trajopt import TrajoptConfig, optimize_trajectory

@@ -168,7 +168,7 @@ def main(argv=None) -> int:
         args.ifc = Path(found[0])
 
     sys.path.insert(0, str(ROOT))
-    from vlmplan.scene import SceneBuilder, load_scene, save_scene
+    from vlmplan.scenes import SceneBuilder, load_scene, save_scene
 
     f, elements = iterate_ifc(args.ifc)
     spaces = {}

@@ -175,7 +175,7 @@ def main(argv=None) -> int:
         args.obj = Path(pybullet_data.getDataPath()) / "samurai_monastry.obj"
 
     sys.path.insert(0, str(ROOT))
-    from vlmplan.scene import SceneBuilder, load_scene, save_scene
+    from vlmplan.scenes import SceneBuilder, load_scene, save_scene
 
     sc = trimesh.load(args.obj, force="scene", split_object=True, group_material=False)
     groups = sorted(sc.geometry.items(), key=lambda kv: kv[1].visual.material.name)

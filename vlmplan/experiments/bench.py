@@ -12,7 +12,7 @@ def bench_render(scene_name: str = "city_block", size: int = 512, repeats: int =
     (``mesh.ray.intersects_location``) for the same rays, which gives hit points only."""
     from ..geometry import collider, flight_region
     from ..render import six_views
-    from ..scene import load_scene
+    from ..scenes import load_scene
 
     scene = load_scene(scene_name)
     col = collider(scene)

@@ -60,7 +60,7 @@ def random_walk(col, n: int, margin: float, seed: int = 0, step: float | None = 
 
 
 def _scene(scene_name: str):
-    from ..scene import load_scene
+    from ..scenes import load_scene
 
     return load_scene(scene_name)
 

@@ -7,8 +7,9 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
-from ..scene import Scene, SceneBuilder
+from ..scene import Scene
 from . import _shapes as S
+from .builder import SceneBuilder
 
 DECK_Z = 10.0  # road surface
 HALF_L = 60.0  # deck from x = -60 to 60

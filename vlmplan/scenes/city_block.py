@@ -10,8 +10,9 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
-from ..scene import Scene, SceneBuilder
+from ..scene import Scene
 from . import _shapes as S
+from .builder import SceneBuilder
 
 HALF = 105.0  # plots end here; the ground runs to 112
 AVENUE = 8.0  # half width of the avenue along x (y = 0)

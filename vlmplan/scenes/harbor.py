@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..scene import Scene, SceneBuilder
+from ..scene import Scene
 from . import _shapes as S
+from .builder import SceneBuilder
 
 QUAY_Z = 2.0
 QUAY_Y = 22.0  # quay wall (water side)

@@ -8,8 +8,9 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
-from ..scene import Scene, SceneBuilder
+from ..scene import Scene
 from . import _shapes as S
+from .builder import SceneBuilder
 
 ROOM = (10.0, 8.0, 3.5)
 WALL = 0.12

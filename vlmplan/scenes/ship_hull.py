@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..scene import Scene, SceneBuilder
+from ..scene import Scene
 from . import _shapes as S
+from .builder import SceneBuilder
 
 L = 60.0  # hull, transom at x = -30, stem at x = +30
 HALF_B = 5.5

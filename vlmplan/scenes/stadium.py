@@ -7,8 +7,9 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
-from ..scene import Scene, SceneBuilder
+from ..scene import Scene
 from . import _shapes as S
+from .builder import SceneBuilder
 
 PITCH = (105.0, 68.0)
 FIELD = (110.0, 74.0)  # grass slab, pitch plus run-off
