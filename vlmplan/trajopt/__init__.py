@@ -54,9 +54,9 @@
    :class:`~vlmplan.errors.TrajectoryError` is raised; a colliding curve is never returned.
 
 Layout: ``_types`` (config, result), ``_initial`` (step 1), ``_certificate`` (steps 2 and 5),
-``_problem`` (step 3's data: :func:`build_problem`), ``_kernel`` (the jitted cost), ``_timing`` (step 4's
-per-piece rescaling), ``_solve`` (:func:`optimize_trajectory`), ``_blas`` (thread control); this package
-re-exports the public names.
+``_problem_types`` (step 3's data: :class:`TrajoptProblem`), ``_problem`` (:func:`build_problem`),
+``_kernel`` (the jitted cost), ``_timing`` (step 4's per-piece rescaling), ``_solve``
+(:func:`optimize_trajectory`), ``_blas`` (thread control); this package re-exports the public names.
 
 numpy in and out; JAX is private, jitted, and imported on first use.
 """
@@ -65,7 +65,8 @@ from __future__ import annotations
 
 from ._certificate import Certificate, balls_free, certify, final_check
 from ._initial import min_snap_through, segment_durations
-from ._problem import TrajoptProblem, build_problem
+from ._problem import build_problem
+from ._problem_types import TrajoptProblem
 from ._solve import optimize_trajectory
 from ._types import Initial, TrajoptConfig, TrajoptResult
 

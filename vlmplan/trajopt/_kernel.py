@@ -1,16 +1,13 @@
 """The JAX cost kernel (private): one ``jax.jit(jax.value_and_grad)`` of the dimensionless cost, compiled
-once per padded shape, and the problem's arrays converted to JAX once. JAX is imported on first use."""
+once per padded shape (a problem's arrays are converted to JAX once, by ``_problem_types._device``).
+JAX is imported on first use."""
 
 from __future__ import annotations
 
 import time
 from functools import lru_cache
-from typing import TYPE_CHECKING
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from ._problem import TrajoptProblem
 
 
 @lru_cache(maxsize=1)
@@ -51,7 +48,6 @@ def _kernels():
 
 
 _COMPILED: dict = {}
-_DEVICE_FIELD: dict = {}
 
 
 def _shape_key(D: dict):
@@ -72,20 +68,3 @@ def _compiled(D: dict):
         fn = K.vg.lower(z, D, np.ones(5)).compile()
     _COMPILED[key] = fn
     return fn, time.perf_counter() - t
-
-
-def _device(prob: TrajoptProblem) -> dict:
-    """The kernel data as JAX arrays, converted once per problem (the field once per field)."""
-    dev = prob.__dict__.get("_device")
-    if dev is None:
-        K = _kernels()
-        with K.jax.enable_x64(True):
-            vals = prob.data["values"]
-            hit = _DEVICE_FIELD.get(id(vals))
-            if hit is None or hit[0] is not vals:
-                _DEVICE_FIELD.clear()
-                hit = (vals, K.jnp.asarray(vals))
-                _DEVICE_FIELD[id(vals)] = hit
-            dev = {k: (hit[1] if k == "values" else K.jnp.asarray(v)) for k, v in prob.data.items()}
-        prob.__dict__["_device"] = dev
-    return dev

@@ -14,8 +14,9 @@ from ..vehicles import time_scale_for_limits
 from ._blas import _single_thread_blas
 from ._certificate import final_check
 from ._initial import _closest_times
-from ._kernel import _compiled, _device, _kernels
-from ._problem import TrajoptProblem, build_problem
+from ._kernel import _compiled, _kernels
+from ._problem import build_problem
+from ._problem_types import TrajoptProblem, _device
 from ._timing import _time_optimal
 from ._types import TrajoptConfig, TrajoptResult
 

@@ -7,7 +7,8 @@ import numpy as np
 from ..vehicles import limit_ratios, time_scale_for_limits
 from ._certificate import certify
 from ._initial import _Initial, _pieces
-from ._problem import TrajoptProblem, _assemble
+from ._problem import _assemble
+from ._problem_types import TrajoptProblem
 
 
 def _retimed(prob: TrajoptProblem, z: np.ndarray, factors: np.ndarray) -> TrajoptProblem | None:
