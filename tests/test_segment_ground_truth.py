@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from vlmplan.render import Camera, render, six_views
-from vlmplan.scene import SceneBuilder
+from vlmplan.scenes import SceneBuilder
 from vlmplan.errors import SegmenterError
 from vlmplan.segment import best_view, segmentation_from_mask
 from vlmplan.segment.ground_truth import GroundTruthSegmenter, object_samples

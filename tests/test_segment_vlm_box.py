@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vlmplan.render import Camera, render
-from vlmplan.scene import SceneBuilder
+from vlmplan.scenes import SceneBuilder
 from vlmplan.segment.ground_truth import GroundTruthSegmenter
 from vlmplan.segment.vlm_box import VlmBoxSegmenter, box_pixels
 from vlmplan.vlm import Judgement
