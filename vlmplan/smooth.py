@@ -51,7 +51,7 @@ class Smoothed:
     pois: tuple[tuple[int, ...], ...]
     """Per waypoint, the POI indices it serves."""
     targets: tuple[np.ndarray | None, ...]
-    """Per waypoint, the 3-D point the camera should look at (POI waypoints), else None."""
+    """Per waypoint, the 3-D point the camera should look at for the first POI it serves, else None."""
     calls: int = 0
     """Judge calls made while smoothing."""
     moves: int = 0
@@ -59,6 +59,10 @@ class Smoothed:
     sweeps: int = 0
     lengths: tuple[float, ...] = field(default_factory=tuple)
     """Path length after simplification and after each sweep (metres)."""
+    poi_targets: dict = field(default_factory=dict)
+    """POI index (Task.pois) -> (3,) metres, the point the camera looks at for it, re-confirmed by
+    the judge and segmenter wherever smoothing moved its waypoint (None where the segmenter gave
+    no 3-D point)."""
 
     @property
     def is_poi(self) -> np.ndarray:
@@ -118,6 +122,7 @@ def smooth_route(scene: Scene, route: Route, task: Task, vlm: VLM, margin: float
     pois = list(route.pois)
     targets: list[np.ndarray | None] = [None] * len(positions)
     by_poi = {c.poi_index: c for c in route.visits}
+    poi_targets = {i: by_poi[i].target for i in by_poi}
     for w, ps in enumerate(pois):
         if ps:
             targets[w] = by_poi[ps[0]].target
@@ -145,12 +150,13 @@ def smooth_route(scene: Scene, route: Route, task: Task, vlm: VLM, margin: float
                     new = alpha * mid + (1 - alpha) * positions[w]
                     if np.linalg.norm(new - positions[w]) < tol:
                         break
-                    ok, target = _try_move(scene, col, positions, w, new, pois[w], task, vlm, margin,
-                                           perceive_config, segmenter, request)
+                    ok, found = _try_move(scene, col, positions, w, new, pois[w], task, vlm, margin,
+                                          perceive_config, segmenter, request)
                     if ok:
                         positions[w] = new
                         if pois[w]:
-                            targets[w] = target
+                            targets[w] = found[pois[w][0]]
+                            poi_targets.update(found)
                         moved += 1
                         break
                     alpha /= 2
@@ -159,17 +165,17 @@ def smooth_route(scene: Scene, route: Route, task: Task, vlm: VLM, margin: float
             if moved == 0:
                 break
     return Smoothed(positions, tuple(pois), tuple(targets), vlm.usage.calls - calls0, moves, sweeps,
-                    tuple(lengths))
+                    tuple(lengths), poi_targets)
 
 
 def _try_move(scene, col, positions, w, new, serves, task: Task, vlm, margin, pcfg, segmenter, request):
     a, b = positions[w - 1], positions[w + 1]
     if not col.segments_free(np.stack([a, new]), np.stack([new, b]), margin).all():
         return False, None
-    target = None
+    found = {}
     for i in serves:  # a POI waypoint: the judge must re-confirm every POI it serves
         ok, _, _, tgt = check_position(scene, new, task.pois[i], vlm, segmenter, pcfg, request)
         if not ok:
             return False, None
-        target = tgt if target is None else target
-    return True, target
+        found[i] = tgt
+    return True, found
