@@ -15,7 +15,7 @@ from plan_scene import build_yard  # noqa: E402
 from vlmplan.geometry import collider
 from vlmplan.perceive import PerceiveConfig, check_position, perceive
 from vlmplan.prm import RoadmapConfig, build_roadmap
-from vlmplan.routing import route
+from vlmplan.route import build_route
 from vlmplan.smooth import SmoothConfig, simplify, smooth_route, turning_angles
 from vlmplan.task import POI, Task
 from vlmplan.vlm.oracle import OracleJudge
@@ -30,7 +30,7 @@ def setup():
     roadmap = build_roadmap(scene, RoadmapConfig(n_samples=300, spacing_frac=0.09))
     judge = OracleJudge()
     perception = perceive(scene, roadmap, task, judge, PCFG, progress=False)
-    rt = route(scene, roadmap, perception, method="dp")
+    rt = build_route(scene, roadmap, perception, method="dp")
     return scene, task, roadmap, judge, rt
 
 

@@ -7,9 +7,8 @@ path, and a JAX optimiser makes it a timed Bezier curve with the camera on each 
 
 The public names below are loaded on first use, so ``import vlmplan`` stays light (no torch,
 transformers, openai, jax or meshcat until a function needs them). Stage functions whose name is
-also a module's (``vlmplan.perceive.perceive``, ``vlmplan.routing.route``,
-``vlmplan.render.render``) are exported as ``perceive_roadmap``, ``build_route`` and ``render_view``,
-because a submodule import would otherwise shadow them.
+also a module's (``vlmplan.perceive.perceive``, ``vlmplan.render.render``) are exported as
+``perceive_roadmap`` and ``render_view``, because a submodule import would otherwise shadow them.
 """
 
 from __future__ import annotations
@@ -29,7 +28,7 @@ _EXPORTS = {
     # stages
     "RoadmapConfig": "prm", "Roadmap": "prm", "build_roadmap": "prm",
     "PerceiveConfig": "perceive", "Perception": "perceive", "perceive_roadmap": "perceive",
-    "solve_gtsp": "route", "RouteSolution": "route", "Route": "routing", "build_route": "routing",
+    "solve_gtsp": "route", "RouteSolution": "route", "Route": "route", "build_route": "route",
     "SmoothConfig": "smooth", "smooth_route": "smooth",
     "TrajoptConfig": "trajopt", "optimize_trajectory": "trajopt", "Trajectory": "trajectory",
     "Vehicle": "vehicles", "VEHICLES": "vehicles",

@@ -20,7 +20,7 @@ from .errors import ConfigError, NoCandidates, TaskError
 from .geometry import collider
 from .perceive import PerceiveConfig, Perception, perceive, refine
 from .prm import Roadmap, RoadmapConfig, build_roadmap
-from .routing import Route, route
+from .route import Route, build_route
 from .scene import Scene, load_scene
 from .smooth import SmoothConfig, Smoothed, smooth_route
 from .task import Task
@@ -305,8 +305,8 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
             raise NoCandidates(p.name, p.relation, roadmap.n)
     timings["perceive"] = time.perf_counter() - t
     t = time.perf_counter()
-    rt = route(scene, roadmap, perception, start=_position(scene, config.start, "start"),
-               end=_position(scene, config.end, "end"), method=config.route_method, seed=seed)
+    rt = build_route(scene, roadmap, perception, start=_position(scene, config.start, "start"),
+                     end=_position(scene, config.end, "end"), method=config.route_method, seed=seed)
     timings["route"] = time.perf_counter() - t
     t = time.perf_counter()
     sm = smooth_route(scene, rt, task, vlm, roadmap.margin, config.smooth, config.perceive, segmenter, request=request)

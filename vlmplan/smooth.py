@@ -21,7 +21,7 @@ import numpy as np
 
 from .geometry import collider
 from .perceive import PerceiveConfig, check_position
-from .routing import Route
+from .route import Route
 from .scene import Scene
 from .segment import Segmenter
 from .task import Task

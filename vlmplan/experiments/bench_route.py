@@ -16,8 +16,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from vlmplan.errors import SolverError
-from vlmplan.route import solve_gtsp
+from ..errors import SolverError
+from ..route import solve_gtsp
 
 EXACT = ("mtz", "dfj", "dp")
 

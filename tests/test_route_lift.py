@@ -14,7 +14,7 @@ from plan_scene import build_yard  # noqa: E402
 from vlmplan.errors import InfeasibleRoute
 from vlmplan.perceive import PerceiveConfig, perceive
 from vlmplan.prm import RoadmapConfig, build_roadmap
-from vlmplan.routing import route
+from vlmplan.route import build_route
 from vlmplan.task import POI, Task
 from vlmplan.vlm.oracle import OracleJudge
 
@@ -31,7 +31,7 @@ def setup():
 @pytest.mark.parametrize("method", ["dp", "mtz", "dfj", "greedy", "random"])
 def test_route_visits_everything_in_order(setup, method):
     scene, task, roadmap, perception = setup
-    rt = route(scene, roadmap, perception, method=method)
+    rt = build_route(scene, roadmap, perception, method=method)
     order = [i for ps in rt.pois for i in ps]
     assert sorted(order) == list(range(len(task.pois)))
     ordered_pos = [order.index(i) for i in task.order]
@@ -48,7 +48,7 @@ def test_route_visits_everything_in_order(setup, method):
 
 def test_exact_methods_agree_and_beat_baselines(setup):
     scene, _, roadmap, perception = setup
-    costs = {m: route(scene, roadmap, perception, method=m).solution.cost for m in ("dp", "mtz", "dfj", "greedy")}
+    costs = {m: build_route(scene, roadmap, perception, method=m).solution.cost for m in ("dp", "mtz", "dfj", "greedy")}
     assert costs["mtz"] == pytest.approx(costs["dp"], rel=1e-6)
     assert costs["dfj"] == pytest.approx(costs["dp"], rel=1e-6)
     assert costs["greedy"] >= costs["dp"] - 1e-9
@@ -57,7 +57,7 @@ def test_exact_methods_agree_and_beat_baselines(setup):
 def test_start_and_end_positions(setup):
     scene, task, roadmap, perception = setup
     start, end = np.array([-15.0, 15.0, 2.0]), np.array([15.0, 15.0, 2.0])
-    rt = route(scene, roadmap, perception, start=start, end=end)
+    rt = build_route(scene, roadmap, perception, start=start, end=end)
     np.testing.assert_allclose(rt.positions[0], start)
     np.testing.assert_allclose(rt.positions[-1], end)
     assert rt.nodes[0] == -1 and rt.nodes[-1] == -1
@@ -66,4 +66,4 @@ def test_start_and_end_positions(setup):
 def test_blocked_start_is_a_clear_error(setup):
     scene, _, roadmap, perception = setup
     with pytest.raises(InfeasibleRoute, match="start position"):
-        route(scene, roadmap, perception, start=scene.object("crate").center)
+        build_route(scene, roadmap, perception, start=scene.object("crate").center)

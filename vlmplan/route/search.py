@@ -1,6 +1,6 @@
 """Stage II-a combinatorial solvers: subset dynamic programming, brute force and the baselines.
 
-Exact (they agree on the optimum with the MIPs of :mod:`vlmplan.route_mip`):
+Exact (they agree on the optimum with the MIPs of :mod:`vlmplan.route.mip`):
 
 ``"dp"``    dynamic programming over (set of visited clusters, last visit), vectorised over
             candidates, O(2^k k K m) for k clusters, K visits, m candidates per cluster.
@@ -17,21 +17,29 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from vlmplan.errors import SolverError
-from vlmplan.route_problem import GtspProblem, _no_route, _Tour
+from ..errors import SolverError
+from .problem import GtspProblem, Tour, no_route_error
 
 DP_MAX_TABLE = 50_000_000
-"""Largest dp table (2^k x K entries, float64 cost plus int32 parent: 12 bytes each)."""
+"""Largest dp table (2^k x K entries, float64 cost plus int32 parent: 12 bytes each). Read at call
+time by :func:`dp_fits`, which both :func:`solve_dp` and ``method="auto"`` ask, so setting it here
+moves both."""
 BRUTE_MAX_CLUSTERS = 8
+"""Most clusters :func:`solve_brute` enumerates."""
 
 # ---------------------------------------------------------------------------------------------
 # Dynamic programming and enumeration
 
 
+def dp_fits(p: GtspProblem, max_table: int | None = None) -> bool:
+    """Whether the dp table of ``p`` (2^k x K entries) fits ``max_table`` (default ``DP_MAX_TABLE``)."""
+    return (1 << p.k) * len(p.nodes) <= (DP_MAX_TABLE if max_table is None else max_table)
+
+
 def solve_dp(
     p: GtspProblem, time_limit_s: float | None = None, seed: int = 0, chunk: int = 1 << 22,
     max_table: int | None = None,
-) -> _Tour:
+) -> Tour:
     """Exact DP over (visited-cluster mask, last visit); ``chunk`` bounds the temporary array size.
 
     cost[mask, v] is the shortest admissible partial route that visits exactly the clusters in
@@ -41,7 +49,7 @@ def solve_dp(
     ``max_table`` (default ``DP_MAX_TABLE``) is the largest table it builds.
     """
     k, K = p.k, len(p.nodes)
-    if (1 << k) * K > (DP_MAX_TABLE if max_table is None else max_table):
+    if not dp_fits(p, max_table):
         raise SolverError(f"dp: {k} clusters x {K} visits needs a 2^{k} x {K} table; use method='dfj'")
     full = (1 << k) - 1
     cost = np.full((1 << k, K), np.inf)
@@ -67,12 +75,12 @@ def solve_dp(
     final = cost[full] + p.d_end
     v = int(final.argmin())
     if not np.isfinite(final[v]):
-        raise _no_route(p, "dp")
+        raise no_route_error(p, "dp")
     visits, mask = [v], full
     while parent[mask, v] >= 0:
         mask, v = mask ^ (1 << int(p.cluster_of[v])), int(parent[mask, v])
         visits.append(v)
-    return _Tour(tuple(reversed(visits)), float(final.min()), True, 0.0)
+    return Tour(tuple(reversed(visits)), float(final.min()), True, 0.0)
 
 
 def _admissible(perm: tuple[int, ...], order: tuple[int, ...]) -> bool:
@@ -80,7 +88,7 @@ def _admissible(perm: tuple[int, ...], order: tuple[int, ...]) -> bool:
     return all(pos[a] < pos[b] for a, b in zip(order, order[1:]))
 
 
-def solve_brute(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) -> _Tour:
+def solve_brute(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) -> Tour:
     """Enumerate every admissible cluster permutation and every candidate choice (small k only)."""
     k = p.k
     if k > BRUTE_MAX_CLUSTERS:
@@ -96,8 +104,8 @@ def solve_brute(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0
         if c[i] < best:
             best, best_seq = float(c[i]), tuple(int(v) for v in seq[i])
     if not np.isfinite(best):
-        raise _no_route(p, "brute")
-    return _Tour(best_seq, best, True, 0.0)
+        raise no_route_error(p, "brute")
+    return Tour(best_seq, best, True, 0.0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -129,7 +137,7 @@ def _greedy_from(p: GtspProblem, first: int | None) -> list[int] | None:
     return visits if np.isfinite(_tour_cost(p, visits)) else None
 
 
-def solve_greedy(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) -> _Tour:
+def solve_greedy(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) -> Tour:
     """Nearest-next-POI baseline (LM-Nav-like). Without a fixed start every admissible first
     candidate is tried and the cheapest route kept."""
     firsts: list[int | None] = [None]
@@ -139,10 +147,10 @@ def solve_greedy(p: GtspProblem, time_limit_s: float | None = None, seed: int = 
     if not runs:
         raise SolverError("greedy: every nearest-next route hits an unreachable (inf) pair; try an exact method")
     best = min(runs, key=lambda r: _tour_cost(p, r))
-    return _Tour(tuple(best), _tour_cost(p, best), False, np.inf)
+    return Tour(tuple(best), _tour_cost(p, best), False, np.inf)
 
 
-def solve_random(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0, tries: int = 200) -> _Tour:
+def solve_random(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0, tries: int = 200) -> Tour:
     """Random admissible cluster order with a random candidate each (paper's PRM+VLM baseline).
 
     Redrawn (up to ``tries`` times) only while the route crosses an unreachable pair."""
@@ -155,6 +163,6 @@ def solve_random(p: GtspProblem, time_limit_s: float | None = None, seed: int = 
             mask |= 1 << c
         cost = _tour_cost(p, visits)
         if np.isfinite(cost):
-            return _Tour(tuple(visits), cost, False, np.inf)
+            return Tour(tuple(visits), cost, False, np.inf)
     raise SolverError(f"random: {tries} random routes all hit an unreachable (inf) pair; try an exact method")
 

@@ -1,24 +1,7 @@
-"""Stage II-a solvers: generalized TSP with precedence over POI candidate clusters (paper III-B).
+"""The Stage II-a front end: :func:`solve_gtsp`, :class:`RouteSolution`, :func:`verify_solution`
+and :func:`route_cost`, and the choice of a solver for ``method="auto"``.
 
-The problem. ``dist`` (n, n) holds shortest-path distances between roadmap nodes (the metric
-closure of the roadmap; ``inf`` = unreachable). ``clusters[i]`` lists the candidate nodes that
-observe POI i, i.e. the paper's V(n_i). A route visits exactly one candidate of every cluster,
-visits the clusters named in ``order`` (the paper's L^o) in that order, interleaving the free
-clusters (L^u) anywhere, optionally leaves from a fixed ``start`` node (take-off) and arrives at a
-fixed ``end`` node (landing), and minimises the summed distance. Every (cluster, candidate) pair is
-its own *visit*: a node listed by two clusters is two visits with zero distance between them.
-
-Methods (``method=``), all exact ones solving the same problem and agreeing on its optimum:
-``"mtz"`` (the paper's mixed-integer program on HiGHS) and ``"dfj"`` (the assignment MIP with
-lazy subtour and precedence cuts) in :mod:`vlmplan.route_mip`, whose docstring states both models
-and the deviations from the MIP as printed in the paper (the fixes the MTZ model needs);
-``"dp"`` (dynamic programming over cluster subsets), ``"brute"`` (enumeration, for tests) and the
-baselines ``"random"`` (paper's PRM+VLM baseline) and ``"greedy"`` (LM-Nav-like nearest next POI)
-in :mod:`vlmplan.route_search`. Input checking and the visit form (:func:`gtsp_problem`,
-:class:`GtspProblem`) live in :mod:`vlmplan.route_problem`.
-
-This module is the front end: :func:`solve_gtsp`, :class:`RouteSolution`, :func:`verify_solution`
-and :func:`route_cost`. Every solver and model above is re-exported here.
+The problem and the methods are stated in :mod:`vlmplan.route`.
 """
 
 from __future__ import annotations
@@ -30,28 +13,16 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from vlmplan.errors import InfeasibleRoute, SolverError
-from vlmplan.route_mip import RouteMip, build_dfj_model, build_mtz_model, solve_dfj, solve_mtz
-from vlmplan.route_problem import GtspProblem, _Tour, gtsp_problem
-from vlmplan.route_search import (
-    BRUTE_MAX_CLUSTERS,
-    DP_MAX_TABLE,
-    solve_brute,
-    solve_dp,
-    solve_greedy,
-    solve_random,
-)
-
-__all__ = [
-    "BRUTE_MAX_CLUSTERS", "DP_MAX_CLUSTERS", "DP_MAX_TABLE", "METHODS", "GtspProblem", "Method", "RouteMip",
-    "RouteSolution", "build_dfj_model", "build_mtz_model", "gtsp_problem", "route_cost", "solve_brute",
-    "solve_dfj", "solve_dp", "solve_greedy", "solve_gtsp", "solve_mtz", "solve_random", "verify_solution",
-]
+from ..errors import InfeasibleRoute, SolverError
+from .mip import solve_dfj, solve_mtz
+from .problem import GtspProblem, Tour, gtsp_problem
+from .search import dp_fits, solve_brute, solve_dp, solve_greedy, solve_random
 
 Method = Literal["auto", "mtz", "dfj", "dp", "brute", "random", "greedy"]
 METHODS: tuple[str, ...] = get_args(Method)
 DP_MAX_CLUSTERS = 14
-"""``"auto"`` uses dp up to this many clusters (and while its table fits), dfj beyond."""
+"""``"auto"`` uses dp up to this many clusters (and while its table fits
+:data:`vlmplan.route.search.DP_MAX_TABLE`), dfj beyond."""
 
 # ---------------------------------------------------------------------------------------------
 # Solution type
@@ -93,14 +64,8 @@ def route_cost(sequence: Sequence[int], dist: np.ndarray) -> float:
 # ---------------------------------------------------------------------------------------------
 # Front end
 
-def _solve_dp(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) -> _Tour:
-    """:func:`solve_dp` limited by this module's ``DP_MAX_TABLE``, read at call time (the limit
-    ``"auto"`` uses), so that setting ``vlmplan.route.DP_MAX_TABLE`` moves both."""
-    return solve_dp(p, time_limit_s=time_limit_s, seed=seed, max_table=DP_MAX_TABLE)
-
-
-_SOLVERS: dict[str, Callable[..., _Tour]] = {
-    "mtz": solve_mtz, "dfj": solve_dfj, "dp": _solve_dp, "brute": solve_brute,
+_SOLVERS: dict[str, Callable[..., Tour]] = {
+    "mtz": solve_mtz, "dfj": solve_dfj, "dp": solve_dp, "brute": solve_brute,
     "random": solve_random, "greedy": solve_greedy,
 }
 
@@ -110,11 +75,10 @@ def _resolve(method: str, p: GtspProblem) -> str:
         raise InfeasibleRoute(f"unknown routing method {method!r}; valid: {', '.join(METHODS)}")
     if method != "auto":
         return method
-    fits = (1 << p.k) * len(p.nodes) <= DP_MAX_TABLE
-    return "dp" if p.k <= DP_MAX_CLUSTERS and fits else "dfj"
+    return "dp" if p.k <= DP_MAX_CLUSTERS and dp_fits(p) else "dfj"
 
 
-def _to_solution(p: GtspProblem, tour: _Tour, seconds: float, method: str) -> RouteSolution:
+def _to_solution(p: GtspProblem, tour: Tour, seconds: float, method: str) -> RouteSolution:
     visits = np.asarray(tour.visits, np.int64)
     chosen = np.full(p.k, -1, np.int64)
     chosen[p.cluster_of[visits]] = p.nodes[visits]
@@ -160,7 +124,7 @@ def solve_gtsp(
     used = _resolve(method, p)
     t0 = time.perf_counter()
     if p.k == 0:
-        tour = _Tour((), route_cost([x for x in (p.start, p.end) if x is not None], p.dist), True, 0.0)
+        tour = Tour((), route_cost([x for x in (p.start, p.end) if x is not None], p.dist), True, 0.0)
         if not np.isfinite(tour.objective):
             raise InfeasibleRoute(f"end node {p.end} is unreachable from start node {p.start}")
     else:

@@ -1,8 +1,8 @@
 """The Stage II-a routing problem in visit form, shared by every solver.
 
 :func:`gtsp_problem` checks the inputs of :func:`vlmplan.route.solve_gtsp` and builds a
-:class:`GtspProblem` (every (cluster, candidate) pair is its own visit); :class:`_Tour` is what a
-solver returns and :func:`_no_route` the error for a problem with no finite route. The problem
+:class:`GtspProblem` (every (cluster, candidate) pair is its own visit); :class:`Tour` is what a
+solver returns and :func:`no_route_error` the error for a problem with no finite route. The problem
 itself is stated in :mod:`vlmplan.route`.
 """
 
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vlmplan.errors import InfeasibleRoute
+from ..errors import InfeasibleRoute
 
 # ---------------------------------------------------------------------------------------------
 # Problem type
@@ -52,7 +52,7 @@ class GtspProblem:
 
 
 @dataclass(frozen=True)
-class _Tour:
+class Tour:
     """What a solver returns: visit indices in order, its own objective and its proof status."""
 
     visits: tuple[int, ...]
@@ -167,7 +167,7 @@ def gtsp_problem(
     return GtspProblem(d, nodes, cluster_of, members, D, d_start, d_end, order_t, tuple(prereq), start, end, names)
 
 
-def _no_route(p: GtspProblem, method: str) -> InfeasibleRoute:
+def no_route_error(p: GtspProblem, method: str) -> InfeasibleRoute:
     """The error for a problem whose every route crosses an unreachable (inf) pair."""
     finite = np.isfinite(p.D) & (p.cluster_of[:, None] != p.cluster_of[None, :])
     isolated = [

@@ -1,7 +1,7 @@
 """Stage II-a mixed-integer solvers on HiGHS: the paper's MTZ model and a DFJ cut loop (paper III-B).
 
 Both solve the problem stated in :mod:`vlmplan.route` (visits, clusters, order, optional fixed
-start/end), in the visit form of :class:`vlmplan.route_problem.GtspProblem`:
+start/end), in the visit form of :class:`vlmplan.route.problem.GtspProblem`:
 
 ``"mtz"``   the paper's mixed-integer program on HiGHS. Model nodes are the visits, the fixed
             start/end nodes and one dummy node; binary x[v->v'] per arc, binary z[v] per visit,
@@ -34,6 +34,8 @@ Deviations from the MIP as printed in the paper, all needed for a correct or an 
   unselected candidate can take the y of its cluster's selected one. It is written for
   consecutive ordered clusters only; the pairs i < j follow by chaining (clusters are non-empty).
 * No arcs between two candidates of one cluster (both cannot be selected) or of infinite length.
+
+The HiGHS calls themselves (rows, run, read-back) are in :mod:`vlmplan.route.highs`.
 """
 
 from __future__ import annotations
@@ -45,9 +47,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import sparse
 
-from vlmplan.errors import SolverError
-from vlmplan.route_problem import GtspProblem, _no_route, _Tour
-from vlmplan.route_search import solve_greedy
+from ..errors import SolverError
+from .highs import Rows, add_rows, solve_highs
+from .problem import GtspProblem, Tour, no_route_error
+from .search import solve_greedy
 
 # ---------------------------------------------------------------------------------------------
 # MIP models (HiGHS)
@@ -118,43 +121,11 @@ def _model_arcs(p: GtspProblem, prune: bool = False):
     return cat(tails, np.int64), cat(heads, np.int64), cat(lens, float), src, dst, dummy
 
 
-class _Rows:
-    """Accumulates sparse rows lo <= sum(vals * x[cols]) <= hi."""
-
-    def __init__(self) -> None:
-        self.r: list[np.ndarray] = []
-        self.c: list[np.ndarray] = []
-        self.v: list[np.ndarray] = []
-        self.lo: list[float] = []
-        self.hi: list[float] = []
-
-    def add(self, cols, vals, lo: float, hi: float) -> None:
-        cols = np.asarray(cols, np.int64)
-        self.r.append(np.full(len(cols), len(self.lo)))
-        self.c.append(cols)
-        self.v.append(np.broadcast_to(np.asarray(vals, float), cols.shape))
-        self.lo.append(lo)
-        self.hi.append(hi)
-
-    def add_many(self, rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, lo, hi, count: int) -> None:
-        """Add ``count`` rows at once; ``rows`` indexes them from 0."""
-        self.r.append(np.asarray(rows, np.int64) + len(self.lo))
-        self.c.append(np.asarray(cols, np.int64))
-        self.v.append(np.asarray(vals, float))
-        self.lo.extend(np.broadcast_to(lo, count).tolist())
-        self.hi.extend(np.broadcast_to(hi, count).tolist())
-
-    def matrix(self, ncol: int) -> tuple[sparse.csr_matrix, np.ndarray, np.ndarray]:
-        cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0)  # noqa: E731
-        A = sparse.csr_matrix((cat(self.v), (cat(self.r), cat(self.c))), shape=(len(self.lo), ncol))
-        return A, np.array(self.lo, float), np.array(self.hi, float)
-
-
-def _assignment(p: GtspProblem, prune: bool) -> tuple[_Rows, dict]:
+def _assignment(p: GtspProblem, prune: bool) -> tuple[Rows, dict]:
     """Rows (1)-(3) and the degree rows of start/end/dummy, over columns x (arcs) then z (visits)."""
     tails, heads, lens, source, sink, dummy = _model_arcs(p, prune)
     K, a = len(p.nodes), len(tails)
-    rows = _Rows()
+    rows = Rows()
     for mem in p.members:  # (1) one candidate per cluster (paper: >= 1)
         rows.add(a + mem, 1.0, 1.0, 1.0)
     arc, vis = np.arange(a), np.arange(K)
@@ -171,7 +142,7 @@ def _assignment(p: GtspProblem, prune: bool) -> tuple[_Rows, dict]:
     return rows, cols
 
 
-def _finish(rows: _Rows, cols: dict, upper: np.ndarray) -> RouteMip:
+def _finish(rows: Rows, cols: dict, upper: np.ndarray) -> RouteMip:
     A, lo, hi = rows.matrix(cols.pop("ncol"))
     return RouteMip(**cols, upper=upper, A=A, row_lower=lo, row_upper=hi)
 
@@ -214,16 +185,6 @@ def build_dfj_model(p: GtspProblem) -> RouteMip:
     return _finish(rows, cols, upper=np.ones(len(cols["cost"])))
 
 
-@dataclass(frozen=True)
-class _MipResult:
-    status: str
-    x: np.ndarray
-    """(a,) arc values of the incumbent (empty without one)."""
-    objective: float
-    gap: float
-    bound: float
-
-
 def _make_highs(model: RouteMip, seed: int):
     """Load ``model`` into a silent HiGHS instance."""
     import highspy
@@ -239,34 +200,8 @@ def _make_highs(model: RouteMip, seed: int):
     h.addVars(n, model.lower.astype(float), model.upper.astype(float))
     h.changeColsCost(n, idx, model.cost.astype(float))
     h.changeColsIntegrality(n, idx, model.integer.astype(np.uint8))
-    _add_rows(h, model.A, model.row_lower, model.row_upper)
+    add_rows(h, model.A, model.row_lower, model.row_upper)
     return h
-
-
-def _add_rows(h, A: sparse.csr_matrix, lo: np.ndarray, hi: np.ndarray) -> None:
-    import highspy
-
-    inf = highspy.kHighsInf
-    lo = np.where(np.isinf(lo), -inf, lo)
-    hi = np.where(np.isinf(hi), inf, hi)
-    h.addRows(A.shape[0], lo, hi, A.nnz, A.indptr[:-1].astype(np.int32), A.indices.astype(np.int32),
-              A.data.astype(float))
-
-
-def _solve_highs(h, n_arcs: int, time_limit_s: float | None) -> _MipResult:
-    """Run HiGHS (again) and read back status, arc values, objective, gap and dual bound."""
-    import highspy
-
-    h.setOptionValue("time_limit", highspy.kHighsInf if time_limit_s is None else max(float(time_limit_s), 1e-3))
-    h.run()
-    status = h.getModelStatus()
-    name = {highspy.HighsModelStatus.kOptimal: "optimal", highspy.HighsModelStatus.kInfeasible: "infeasible",
-            highspy.HighsModelStatus.kTimeLimit: "time_limit"}.get(status, h.modelStatusToString(status))
-    info = h.getInfo()
-    has = info.primal_solution_status == 2
-    x = np.asarray(h.getSolution().col_value[:n_arcs]) if has else np.zeros(0)
-    bound = info.mip_dual_bound if name != "infeasible" else np.inf
-    return _MipResult(name, x, float(info.objective_function_value), float(info.mip_gap), float(bound))
 
 
 def _successors(model: RouteMip, x: np.ndarray) -> np.ndarray:
@@ -301,7 +236,7 @@ def _path_visits(main: list[int], n_visits: int) -> tuple[int, ...]:
     return tuple(v for v in main if v < n_visits)
 
 
-def _fallback(p: GtspProblem, bound: float, method: str) -> _Tour:
+def _fallback(p: GtspProblem, bound: float, method: str) -> Tour:
     """After a time-out without a usable incumbent: the greedy route, with its proven gap."""
     try:
         tour = solve_greedy(p)
@@ -311,12 +246,12 @@ def _fallback(p: GtspProblem, bound: float, method: str) -> _Tour:
     return replace(tour, gap=max(float(gap), 0.0))
 
 
-def solve_mtz(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) -> _Tour:
+def solve_mtz(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) -> Tour:
     """Solve the MTZ MIP with HiGHS."""
     model = build_mtz_model(p)
-    res = _solve_highs(_make_highs(model, seed), len(model.tails), time_limit_s)
+    res = solve_highs(_make_highs(model, seed), len(model.tails), time_limit_s)
     if res.status == "infeasible":
-        raise _no_route(p, "mtz")
+        raise no_route_error(p, "mtz")
     if res.status not in ("optimal", "time_limit"):
         raise SolverError(f"mtz: HiGHS stopped with status {res.status!r}")
     if not len(res.x):
@@ -325,7 +260,7 @@ def solve_mtz(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) 
     if subtours:
         raise SolverError(f"mtz: HiGHS returned a route with {len(subtours)} subtour(s) (status {res.status})")
     optimal = res.status == "optimal"
-    return _Tour(_path_visits(main, model.n_visits), res.objective, optimal, 0.0 if optimal else res.gap)
+    return Tour(_path_visits(main, model.n_visits), res.objective, optimal, 0.0 if optimal else res.gap)
 
 
 def _cut(p: GtspProblem, model: RouteMip, kind: str, clusters: frozenset[int]) -> tuple[np.ndarray, int]:
@@ -422,11 +357,11 @@ def _lp_cuts(p: GtspProblem, model: RouteMip, x: np.ndarray, tol: float = 1e-6) 
 
 
 def _add_cuts(h, p: GtspProblem, model: RouteMip, cuts: set) -> None:
-    rows = _Rows()
+    rows = Rows()
     for kind, clusters in sorted(cuts, key=lambda c: (c[0], sorted(c[1]))):
         mask, rhs = _cut(p, model, kind, clusters)
         rows.add(np.nonzero(mask)[0], 1.0, -np.inf, float(rhs))
-    _add_rows(h, *rows.matrix(len(model.cost)))
+    add_rows(h, *rows.matrix(len(model.cost)))
 
 
 def _lp_phase(h, p: GtspProblem, model: RouteMip, deadline: float | None, max_rounds: int = 100) -> None:
@@ -438,7 +373,7 @@ def _lp_phase(h, p: GtspProblem, model: RouteMip, deadline: float | None, max_ro
         left = None if deadline is None else deadline - time.perf_counter()
         if left is not None and left <= 0:
             break
-        res = _solve_highs(h, len(model.tails), left)
+        res = solve_highs(h, len(model.tails), left)
         cuts = _lp_cuts(p, model, res.x) if res.status == "optimal" else set()
         if not cuts:
             break
@@ -446,7 +381,7 @@ def _lp_phase(h, p: GtspProblem, model: RouteMip, deadline: float | None, max_ro
     h.changeColsIntegrality(n, idx, model.integer.astype(np.uint8))
 
 
-def solve_dfj(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) -> _Tour:
+def solve_dfj(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) -> Tour:
     """Assignment MIP with subtour and precedence cuts: first separated on the LP relaxation by
     max-flow, then lazily on each integer solution, re-solving until none is violated."""
     model = build_dfj_model(p)
@@ -458,9 +393,9 @@ def solve_dfj(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) 
         left = None if deadline is None else deadline - time.perf_counter()
         if left is not None and left <= 0:
             return _fallback(p, bound, "dfj")
-        res = _solve_highs(h, len(model.tails), left)
+        res = solve_highs(h, len(model.tails), left)
         if res.status == "infeasible":
-            raise _no_route(p, "dfj")
+            raise no_route_error(p, "dfj")
         if res.status not in ("optimal", "time_limit"):
             raise SolverError(f"dfj: HiGHS stopped with status {res.status!r}")
         bound = max(bound, res.bound) if np.isfinite(res.bound) else bound
@@ -470,7 +405,7 @@ def solve_dfj(p: GtspProblem, time_limit_s: float | None = None, seed: int = 0) 
         cuts = _dfj_cuts(p, model, main, subtours)
         if not cuts:
             optimal = res.status == "optimal"
-            return _Tour(_path_visits(main, model.n_visits), res.objective, optimal, 0.0 if optimal else res.gap)
+            return Tour(_path_visits(main, model.n_visits), res.objective, optimal, 0.0 if optimal else res.gap)
         if res.status == "time_limit":
             return _fallback(p, bound, "dfj")
         _add_cuts(h, p, model, cuts)

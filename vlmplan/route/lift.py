@@ -1,8 +1,8 @@
 """Stage II-a on the roadmap: from candidates to a roadmap-restricted path (paper III-B).
 
-Builds the metric closure between candidate entries (a node serving two POIs appears twice,
-at distance 0: the paper's clones), solves the generalized TSP with precedence
-(vlmplan.route.solve_gtsp), and expands the visiting sequence into roadmap node paths, each
+:func:`build_route` builds the metric closure between candidate entries (a node serving two POIs
+appears twice, at distance 0: the paper's clones), solves the generalized TSP with precedence
+(:func:`vlmplan.route.solve_gtsp`), and expands the visiting sequence into roadmap node paths, each
 waypoint labelled with the POIs it serves or as a connector.
 """
 
@@ -13,11 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .errors import InfeasibleRoute
-from .geometry import collider
-from .perceive import Candidate, Perception
-from .prm import Roadmap
-from .route import RouteSolution, solve_gtsp
+from ..errors import InfeasibleRoute
+from ..geometry import collider
+from ..perceive import Candidate, Perception
+from ..prm import Roadmap
+from .solve import RouteSolution, solve_gtsp
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,8 +69,8 @@ def _attach(scene, roadmap: Roadmap, position, what: str) -> int:
     return int(idx[np.flatnonzero(ok)[0]])
 
 
-def route(scene, roadmap: Roadmap, perception: Perception, start=None, end=None, method: str = "auto",
-          time_limit_s: float | None = None, seed: int = 0) -> Route:
+def build_route(scene, roadmap: Roadmap, perception: Perception, start=None, end=None, method: str = "auto",
+                time_limit_s: float | None = None, seed: int = 0) -> Route:
     """Solve the visiting order and expand it into a roadmap path.
 
     start / end: optional (3,) positions (take-off, landing); each is attached to its nearest
@@ -153,6 +153,3 @@ def route(scene, roadmap: Roadmap, perception: Perception, start=None, end=None,
             pois.insert(0, ())
             nodes.insert(0, q)
     return Route(np.array(positions), tuple(pois), np.array(nodes), tuple(visits), sol)
-
-build_route = route
-"""Alias exported as ``vlmplan.build_route``."""
