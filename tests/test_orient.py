@@ -99,6 +99,16 @@ def test_close_keys_blend_directly(traj):
     assert np.allclose(blend_directions(traj, np.zeros(0), np.zeros((0, 3)), t), travel_directions(traj, t))
 
 
+def test_a_hover_looks_at_its_keys_throughout():
+    """A trajectory that does not move has no direction of travel: the key takes all the weight."""
+    hover = Trajectory(np.full((1, 8, 3), 2.0), [3.0])
+    key_d = np.array([[0.6, 0.0, -0.8]])
+    t = np.linspace(0.0, 3.0, 31)
+    d = blend_directions(hover, np.array([1.5]), key_d, t, window=5.0)
+    assert np.allclose(d, key_d, atol=1e-12)
+    assert np.allclose(blend_directions(hover, np.array([1.5]), key_d, t, window=0.5), key_d, atol=1e-12)
+
+
 def test_yaw_pitch_hand_cases():
     d = np.array([[1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0], [0, 0, -1], [1, 0, -1], [1, 1, 1], [-1, -1e-18, 0]],
                  float)

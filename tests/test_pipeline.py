@@ -160,3 +160,26 @@ def test_yaw_rate_scale_slows_the_flight_enough(result):
     ts = np.linspace(0, slow.duration, 1500)
     assert max_yaw_rate(blend_directions(slow, key_t * s, key_d, ts, window=5.0 * s), ts) <= limit * 1.01
     assert yaw_rate_scale(traj, key_t, key_d, 10 * peak) == 1.0
+
+
+def test_one_viewpoint_plan_is_a_hover(files, tmp_path):
+    """Free start and end and one node serving every POI: the route is one waypoint and the flight a
+    certified hover there (distance 0, a finite duration), written and read back like any plan."""
+    glb, _, cfg = files
+    scene = vp.load_scene(glb)
+    plan = vp.plan(scene, task=vp.Task((), (vp.POI("tower", "around"),)), vlm="oracle", config=vp.load_config(cfg),
+                   progress=False)
+    assert len(plan.route.positions) == 1 and len(plan.smoothed.positions) == 1
+    m = plan.metrics
+    assert m["distance_m"] == 0.0 and m["steps"] == 0 and m["steps_roadmap"] == 0
+    assert m["kappa"] == 0.0 and m["jerk"] == 0.0 and 0.0 < m["duration_s"] < np.inf
+    assert m["certified"] and m["min_clearance_m"] >= plan.roadmap.margin - 1e-6
+    assert m["poi_coverage"] == 1.0 and m["relation_satisfaction"] == 1.0 and m["max_yaw_rate_deg_s"] == 0.0
+    n = len(plan.sample_t)
+    np.testing.assert_allclose(plan.trajectory.position(plan.sample_t), np.repeat(plan.route.positions, n, axis=0),
+                               rtol=0, atol=1e-9)
+    data = vp.load_plan(plan.save(tmp_path / "hover", html=False))
+    visit = data["visits"][0]
+    assert [v["poi"] for v in data["visits"]] == ["tower"] and 0.0 <= visit["t"] <= m["duration_s"]
+    np.testing.assert_allclose(data["trajectory"]["direction"], np.repeat([visit["direction"]], n, axis=0),
+                               atol=1e-9)  # the camera holds the POI for the whole hover

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -67,3 +68,17 @@ def test_blocked_start_is_a_clear_error(setup):
     scene, _, roadmap, perception = setup
     with pytest.raises(InfeasibleRoute, match="start position"):
         build_route(scene, roadmap, perception, start=scene.object("crate").center)
+
+
+def test_one_node_serving_every_poi_is_one_waypoint(setup):
+    """Free start and end, one node serves every POI: the route is that node alone (no approach leg)."""
+    scene, task, roadmap, perception = setup
+    shared = perception.candidates[0][0]
+    one = dataclasses.replace(perception, candidates=tuple(
+        (dataclasses.replace(shared, poi=p.name, poi_index=i),) for i, p in enumerate(task.pois)))
+    rt = build_route(scene, roadmap, one)
+    assert rt.positions.shape == (1, 3) and rt.nodes.tolist() == [shared.node]
+    np.testing.assert_array_equal(rt.positions[0], roadmap.nodes[shared.node])
+    assert sorted(rt.pois[0]) == list(range(len(task.pois)))
+    assert [i for i in rt.pois[0] if i in task.order] == list(task.order)  # clones keep the order
+    assert rt.steps == 0 and rt.length == 0.0 and rt.solution.cost == 0.0

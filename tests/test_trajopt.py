@@ -210,12 +210,33 @@ def test_impossible_inputs_raise(col):
     through = np.array([[-5.0, 0, 0], [5.0, 0, 0]])  # both ends free, the segment crosses the crate
     with pytest.raises(TrajectoryError, match="cannot certify the straight segment"):
         optimize_trajectory(col, through, np.zeros(2, bool), CFG)
-    with pytest.raises(TrajectoryError):
-        optimize_trajectory(col, WAYPOINTS[:1], IS_POI[:1], CFG)
+    with pytest.raises(TrajectoryError, match="inside an obstacle"):  # a single waypoint must be free too
+        optimize_trajectory(col, np.zeros((1, 3)), np.ones(1, bool), CFG)
     with pytest.raises(TrajectoryError):
         optimize_trajectory(col, WAYPOINTS, IS_POI[:3], CFG)
+    with pytest.raises(TrajectoryError):
+        optimize_trajectory(col, np.zeros((0, 3)), np.zeros(0, bool), CFG)
     with pytest.raises(ConfigError):
         TrajoptConfig(degree=5, continuity=3)
+
+
+def test_a_single_waypoint_is_a_certified_hover(col):
+    res = optimize_trajectory(col, WAYPOINTS[:1], np.ones(1, bool), CFG)
+    tr = res.trajectory
+    assert res.certified and res.min_clearance >= MARGIN and tr.duration == CFG.hover_s > 0
+    t = np.linspace(0.0, tr.duration, 50)
+    np.testing.assert_allclose(tr.position(t), np.repeat(WAYPOINTS[:1], 50, axis=0), rtol=0, atol=1e-12)
+    assert not tr.velocity(t).any() and not tr.jerk(t).any() and tr.arc_length() == 0.0
+    assert res.max_speed == 0.0 and res.iterations == 0 and "hover" in res.notes[0]
+    assert res.waypoint_times.tolist() == [tr.duration / 2] and res.poi_times.tolist() == [tr.duration / 2]
+    # waypoints that all coincide are the same hover, for as long as the config says
+    same = optimize_trajectory(col, np.repeat(WAYPOINTS[:1], 3, axis=0), np.array([False, True, False]),
+                               TrajoptConfig(vehicle="tello", margin=MARGIN, hover_s=5.0))
+    assert same.trajectory.duration == 5.0 and same.poi_times.tolist() == [2.5] and len(same.waypoint_times) == 3
+    with pytest.raises(TrajectoryError, match="single point"):
+        build_problem(col, WAYPOINTS[:1], np.ones(1, bool), CFG)
+    with pytest.raises(ConfigError, match="hover_s"):
+        TrajoptConfig(hover_s=0.0)
 
 
 # ---- vehicles, timing, bench helpers -------------------------------------------------------------

@@ -12,7 +12,9 @@ the paper's ``tau_o(t) = Slerp(b^1(t) theta^1, ..., b^{d+1}(t) theta^{d+1})``:
   the camera turns straight from one key to the next. Where a gap is longer, each bump lasts
   ``window`` seconds and the rest of the weight, ``1 - sum_i phi_i``, goes to the **direction of
   travel** (unit velocity; at rest, the first non-zero derivative), so the camera looks where the
-  vehicle flies when no POI is near, and before the first / after the last key.
+  vehicle flies when no POI is near, and before the first / after the last key. A trajectory that
+  does not move at all (a hover at one viewpoint) has no direction of travel: the keys share all
+  the weight.
 * **Spherical average.** The weighted directions are combined by the spherical weighted mean of
   Buss & Fillmore (2001): the point q minimising ``sum_i w_i angle(q, d_i)^2``, found by a few
   fixed-point iterations in the tangent plane (log map, weighted mean, exp map) started from the
@@ -151,6 +153,8 @@ def blend_directions(trajectory: Trajectory, key_times: np.ndarray, key_dirs: np
     h = np.where(dt < 0, h_left[None, :], h_right[None, :])
     w = bump(dt / h)                                              # (m, k)
     w_travel = np.clip(1.0 - w.sum(axis=1), 0.0, 1.0)
+    if not np.ptp(trajectory.control_points, axis=(0, 1)).any():  # a hover: no direction of travel
+        w_travel[:] = 0.0
     dirs = np.concatenate([kd[None].repeat(len(t), 0), travel[:, None]], axis=1)   # (m, k+1, 3)
     weights = np.concatenate([w, w_travel[:, None]], axis=1)
     out = spherical_mean(dirs, weights)

@@ -74,7 +74,8 @@ def build_route(scene, roadmap: Roadmap, perception: Perception, start=None, end
     """Solve the visiting order and expand it into a roadmap path.
 
     start / end: optional (3,) positions (take-off, landing); each is attached to its nearest
-    reachable roadmap node.
+    reachable roadmap node. With both free and one node serving every POI, the route is that one
+    waypoint (0 steps, length 0): Stage III then hovers there.
     """
     entries = [c for cs in perception.candidates for c in cs]
     clusters, k = [], 0
@@ -143,13 +144,4 @@ def build_route(scene, roadmap: Roadmap, perception: Perception, start=None, end
         positions.append(np.asarray(end, float))
         pois.append(())
         nodes.append(-1)
-    if len(positions) == 1:  # one viewpoint serves every POI: approach it from its nearest neighbour
-        e = roadmap.edges[(roadmap.edges == nodes[0]).any(axis=1)]
-        if len(e):
-            lengths = np.linalg.norm(roadmap.nodes[e[:, 0]] - roadmap.nodes[e[:, 1]], axis=1)
-            a, b = e[int(np.argmin(lengths))]
-            q = int(b if a == nodes[0] else a)
-            positions.insert(0, roadmap.nodes[q].copy())
-            pois.insert(0, ())
-            nodes.insert(0, q)
     return Route(np.array(positions), tuple(pois), np.array(nodes), tuple(visits), sol)

@@ -53,6 +53,9 @@
    distance where that is not enough, giving ``min_clearance``. If no certified curve exists, a
    :class:`~vlmplan.errors.TrajectoryError` is raised; a colliding curve is never returned.
 
+A single distinct waypoint (one viewpoint serves every POI) is a hover: one piece with every control
+point there, lasting ``hover_s`` seconds, certified and checked like any other; nothing is optimised.
+
 Layout: ``_types`` (config, result), ``_initial`` (step 1), ``_certificate`` (steps 2 and 5),
 ``_problem`` (step 3's data: :func:`build_problem`), ``_kernel`` (the jitted cost), ``_timing`` (step 4's
 per-piece rescaling), ``_solve`` (:func:`optimize_trajectory`), ``_blas`` (thread control); this package

@@ -193,23 +193,22 @@ class TrajoptProblem:
         return active, L
 
 
-def build_problem(collider, waypoints: np.ndarray, is_poi: np.ndarray,
-                  config: TrajoptConfig = TrajoptConfig()) -> TrajoptProblem:
-    """Validate the input, build the certified initial curve and the padded kernel data."""
+def checked_waypoints(collider, waypoints: np.ndarray, is_poi: np.ndarray, config: TrajoptConfig):
+    """(vehicle, margin, waypoints (k, 3), is_poi (k,), owner (n,)) of a Stage III input: validated,
+    deduplicated (``owner``: index into the k distinct waypoints of every input one), each waypoint
+    free with the margin. Raises TrajectoryError for input no certified trajectory can pass."""
     cfg = config
     vehicle = get_vehicle(cfg.vehicle if cfg.vehicle is not None else "quadrotor")
     margin = float(vehicle.margin if cfg.margin is None else cfg.margin)
     wp_in = np.asarray(waypoints, float)
     poi_in = np.asarray(is_poi, bool).reshape(-1)
-    if wp_in.ndim != 2 or wp_in.shape[1] != 3 or len(wp_in) < 2:
-        raise TrajectoryError(f"waypoints must have shape (n, 3) with n >= 2; got {wp_in.shape}")
+    if wp_in.ndim != 2 or wp_in.shape[1] != 3 or len(wp_in) < 1:
+        raise TrajectoryError(f"waypoints must have shape (n, 3) with n >= 1; got {wp_in.shape}")
     if poi_in.shape != (len(wp_in),):
         raise TrajectoryError(f"is_poi must have shape ({len(wp_in)},); got {poi_in.shape}")
     if not np.all(np.isfinite(wp_in)):
         raise TrajectoryError("waypoints contain NaN or infinite values")
     wp, poi, owner = _dedupe(wp_in, poi_in)
-    if len(wp) < 2:
-        raise TrajectoryError("all waypoints coincide: there is nothing to fly")
     lb = collider.field.lower_bound(wp)
     bad = ~np.isfinite(lb) | ((lb < margin) & ~collider.points_free(wp, margin))
     if bad.any():
@@ -218,6 +217,18 @@ def build_problem(collider, waypoints: np.ndarray, is_poi: np.ndarray,
             f"inside an obstacle or closer than the margin {margin:g} m to it"
         raise TrajectoryError(f"waypoint {k} at {np.round(wp[k], 3).tolist()} is {where}: no certified "
                               "trajectory can pass it")
+    return vehicle, margin, wp, poi, owner
+
+
+def build_problem(collider, waypoints: np.ndarray, is_poi: np.ndarray,
+                  config: TrajoptConfig = TrajoptConfig()) -> TrajoptProblem:
+    """Validate the input, build the certified initial curve and the padded kernel data (two or
+    more distinct waypoints; :func:`~vlmplan.trajopt.optimize_trajectory` hovers at a single one)."""
+    cfg = config
+    vehicle, margin, wp, poi, owner = checked_waypoints(collider, waypoints, is_poi, cfg)
+    if len(wp) < 2:
+        raise TrajectoryError("the waypoints are a single point: there is no path to optimise "
+                              "(optimize_trajectory hovers there)")
     seg = np.linalg.norm(np.diff(wp, axis=0), axis=1)
     T_seg = segment_durations(seg, vehicle)
     if cfg.initial == "interpolating":

@@ -1,5 +1,5 @@
 """The solve loop: :func:`optimize_trajectory` (Stage III end to end) and its chunked, certified,
-preconditioned L-BFGS-B over the geometry (step 3)."""
+preconditioned L-BFGS-B over the geometry (step 3); a single waypoint becomes a hover."""
 
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ from scipy.optimize import minimize
 from ..errors import TrajectoryError
 from ..vehicles import time_scale_for_limits
 from ._blas import _single_thread_blas
-from ._certificate import final_check
+from ._certificate import certify, final_check
 from ._initial import _closest_times
 from ._kernel import _compiled, _device, _kernels
-from ._problem import TrajoptProblem, build_problem
+from ._problem import TrajoptProblem, build_problem, checked_waypoints
 from ._timing import _time_optimal
 from ._types import TrajoptConfig, TrajoptResult
 
@@ -79,15 +79,46 @@ def _optimize_geometry(prob: TrajoptProblem, log, stats: dict) -> np.ndarray:
     return z_of(y_cert)
 
 
+def _hover(collider, point: np.ndarray, n_waypoints: int, is_poi: np.ndarray, config: TrajoptConfig, vehicle,
+           margin: float, t_start: float) -> TrajoptResult:
+    """One distinct waypoint: the vehicle holds ``point`` (3,) m for ``config.hover_s`` seconds.
+
+    The trajectory is one degree-d piece with every control point at ``point`` (at rest, so speed,
+    acceleration, jerk and distance are 0), certified like any other; every waypoint time is the
+    hover's midpoint. No optimisation runs (no iterations, no cost terms)."""
+    cert = certify(collider, np.repeat(np.asarray(point, float)[None, None], config.degree + 1, axis=1), margin,
+                   config.max_depth)
+    if not cert.ok:  # checked_waypoints found the point free with the margin
+        raise TrajectoryError("internal error: the hover point failed its certificate")
+    traj = cert.trajectory(np.array([config.hover_s]))
+    ok, dmin = final_check(collider, traj, margin)
+    if not ok:
+        raise TrajectoryError(f"the hover point failed the dense clearance check (min {dmin:.3f} m, margin "
+                              f"{margin:g} m) despite its hull certificate")
+    wt = np.full(n_waypoints, 0.5 * traj.duration)
+    return TrajoptResult(
+        trajectory=traj, certified=True, min_clearance=dmin, margin=margin, iterations=0, compile_s=0.0,
+        solve_s=time.perf_counter() - t_start, cost_history=np.zeros(0), n_pieces=traj.n_pieces,
+        poi_times=wt[np.asarray(is_poi, bool).reshape(-1)], waypoint_times=wt,
+        initial=traj, initial_kind=config.initial, vehicle=vehicle,
+        max_speed=0.0, max_acceleration=0.0, backtracks=0, evaluations=0, cost_terms={"initial": {}, "final": {}},
+        notes=(f"hover: a single viewpoint, held for {config.hover_s:g} s",))
+
+
 def optimize_trajectory(collider, waypoints: np.ndarray, is_poi: np.ndarray,
                         config: TrajoptConfig = TrajoptConfig(), progress: bool = False) -> TrajoptResult:
     """Stage III: a certified, smooth, timed trajectory through waypoints (n, 3) m with POI flags (n,) bool.
 
     The waypoints must form a polyline that is collision-free with the margin (each segment passes
-    ``collider.segments_free(a, b, margin)``). Raises TrajectoryError when no certified curve exists.
+    ``collider.segments_free(a, b, margin)``). A single waypoint (or waypoints that all coincide)
+    becomes a hover there for ``config.hover_s`` seconds. Raises TrajectoryError when no certified
+    curve exists.
     """
     log = (lambda s: print(s, flush=True)) if progress else None
     t_start = time.perf_counter()
+    vehicle, margin, wp, _, _ = checked_waypoints(collider, waypoints, is_poi, config)
+    if len(wp) == 1:
+        return _hover(collider, wp[0], len(np.asarray(waypoints)), is_poi, config, vehicle, margin, t_start)
     prob0 = build_problem(collider, waypoints, is_poi, config)
     cfg, vehicle = prob0.config, prob0.vehicle
     stats = {"compile_s": 0.0, "iterations": 0, "evaluations": 0, "backtracks": 0, "history": [], "notes": []}

@@ -71,6 +71,9 @@ class TrajoptConfig:
     """Rounds of per-piece rescaling when time_optimal."""
     tolerance: float = 1e-10
     """L-BFGS-B ftol (relative decrease of the cost at which it stops)."""
+    hover_s: float = 3.0
+    """Seconds of the hover that a single waypoint (one viewpoint serves every POI) becomes: the
+    trajectory stays at that point; every waypoint time is the hover's midpoint."""
 
     def __post_init__(self):
         if self.continuity < 2:
@@ -82,6 +85,8 @@ class TrajoptConfig:
             raise ConfigError(f"unknown initial curve {self.initial!r}; options: interpolating, control")
         if not 0.0 < self.lead_fraction <= 0.3:
             raise ConfigError(f"lead_fraction must be in (0, 0.3]; got {self.lead_fraction}")
+        if not (self.hover_s > 0 and np.isfinite(self.hover_s)):
+            raise ConfigError(f"hover_s must be a positive number of seconds; got {self.hover_s}")
 
 
 @dataclass(frozen=True, eq=False)
