@@ -48,8 +48,6 @@ def optimize_with_dwells(collider, waypoints: np.ndarray, is_poi: np.ndarray, dw
         raise TrajectoryError(f"waypoints ({n}), is_poi ({len(is_poi)}) and dwell_s ({len(dwell)}) disagree")
     if np.any(dwell < 0) or not np.all(np.isfinite(dwell)):
         raise TrajectoryError("dwell times must be finite and >= 0 s")
-    if n == 1 and dwell[0] <= 0:
-        raise TrajectoryError("a one-waypoint flight is a hover: give it a positive dwell")
     if not np.any(dwell > 0):
         return optimize_trajectory(collider, wps, is_poi, config)
     vehicle = get_vehicle(config.vehicle if config.vehicle is not None else "quadrotor")

@@ -1,8 +1,8 @@
 """Stage II-a on the roadmap: from candidates to a roadmap-restricted path (paper III-B).
 
-Builds the metric closure between candidate entries (a node serving two POIs appears twice,
-at distance 0: the paper's clones), solves the generalized TSP with precedence
-(vlmplan.route.solve_gtsp), and expands the visiting sequence into roadmap node paths, each
+:func:`build_route` builds the metric closure between candidate entries (a node serving two POIs
+appears twice, at distance 0: the paper's clones), solves the generalized TSP with precedence
+(:func:`vlmplan.route.solve_gtsp`), and expands the visiting sequence into roadmap node paths, each
 waypoint labelled with the POIs it serves or as a connector.
 """
 
@@ -13,11 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .errors import InfeasibleRoute
-from .geometry import collider
-from .perceive import Candidate, Perception
-from .prm import Roadmap
-from .route import RouteSolution, solve_gtsp
+from ..errors import InfeasibleRoute
+from ..geometry import collider
+from ..perceive import Candidate, Perception
+from ..prm import Roadmap
+from .solve import RouteSolution, solve_gtsp
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,12 +69,13 @@ def _attach(scene, roadmap: Roadmap, position, what: str) -> int:
     return int(idx[np.flatnonzero(ok)[0]])
 
 
-def route(scene, roadmap: Roadmap, perception: Perception, start=None, end=None, method: str = "auto",
-          time_limit_s: float | None = None, seed: int = 0) -> Route:
+def build_route(scene, roadmap: Roadmap, perception: Perception, start=None, end=None, method: str = "auto",
+                time_limit_s: float | None = None, seed: int = 0) -> Route:
     """Solve the visiting order and expand it into a roadmap path.
 
     start / end: optional (3,) positions (take-off, landing); each is attached to its nearest
-    reachable roadmap node.
+    reachable roadmap node. With both free and one node serving every POI, the route is that one
+    waypoint (0 steps, length 0): Stage III then hovers there.
     """
     entries = [c for cs in perception.candidates for c in cs]
     clusters, k = [], 0
@@ -143,16 +144,4 @@ def route(scene, roadmap: Roadmap, perception: Perception, start=None, end=None,
         positions.append(np.asarray(end, float))
         pois.append(())
         nodes.append(-1)
-    if len(positions) == 1:  # one viewpoint serves every POI: approach it from its nearest neighbour
-        e = roadmap.edges[(roadmap.edges == nodes[0]).any(axis=1)]
-        if len(e):
-            lengths = np.linalg.norm(roadmap.nodes[e[:, 0]] - roadmap.nodes[e[:, 1]], axis=1)
-            a, b = e[int(np.argmin(lengths))]
-            q = int(b if a == nodes[0] else a)
-            positions.insert(0, roadmap.nodes[q].copy())
-            pois.insert(0, ())
-            nodes.insert(0, q)
     return Route(np.array(positions), tuple(pois), np.array(nodes), tuple(visits), sol)
-
-build_route = route
-"""Alias exported as ``vlmplan.build_route``."""
