@@ -81,7 +81,7 @@ def test_plan_against_an_openai_compatible_server(tmp_path):
     """`vlmplan plan --vlm openai:gpt-4o --base-url http://127.0.0.1:PORT/v1` end to end."""
     import os
 
-    from vlmplan.vlm.fake_server import FakeOpenAIServer
+    from vlmplan.testing import FakeOpenAIServer
 
     glb, task, cfg = write_yard(tmp_path)
     out = tmp_path / "out"

@@ -18,7 +18,7 @@ import pytest
 import trimesh
 
 sys.path.insert(0, str(Path(__file__).parent))
-from vlmplan.vlm.fake_server import FakeOpenAIServer, Reply, image_urls, user_text  # noqa: E402
+from vlmplan.testing import FakeOpenAIServer, Reply, image_urls, user_text  # noqa: E402
 
 from vlmplan.errors import ApiError, BackendUnavailable, ReplyParseError  # noqa: E402
 from vlmplan.render import six_views  # noqa: E402

@@ -1,5 +1,6 @@
-"""A tiny scriptable OpenAI-compatible chat-completions server (stdlib only), for tests and for
-running the openai: code path offline. It is not a VLM: its default answers are scripted.
+"""A test double: a tiny scriptable OpenAI-compatible chat-completions server (stdlib only), for
+tests and for running the openai: code path offline. It is not a VLM: its default answers are
+scripted (yes to every judge question), and the planner never uses it.
 
     server = FakeOpenAIServer().start()          # 127.0.0.1, ephemeral port, in a thread
     vlm = make_vlm("openai:gpt-4o", base_url=server.base_url, api_key="sk-test", cache=False)
@@ -15,7 +16,7 @@ arrival time; header names lower-case) and the peak number of requests in flight
 
 Reuse:
 
-    from vlmplan.vlm.fake_server import FakeOpenAIServer, Reply
+    from vlmplan.testing import FakeOpenAIServer, Reply
 
     @pytest.fixture
     def openai_server():
