@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import BackendUnavailable
+from .hf_models import load_error, pil_image_processor_class, require_torch_transformers, resolve_device
 
 
 def _missing(model_path) -> BackendUnavailable:
@@ -48,8 +49,6 @@ def clip_available(model_path) -> bool:
 
 @lru_cache(maxsize=2)
 def _load(path: str, device: str):
-    from .vlm.hf import load_error, pil_image_processor_class, require_torch_transformers, resolve_device
-
     require_torch_transformers("CLIP score")
     from transformers import AutoTokenizer, CLIPModel, CLIPProcessor
 
@@ -74,8 +73,6 @@ def clip_score(images: Sequence[np.ndarray], texts: Sequence[str], model_path, d
     ``images`` ((H, W, 3) uint8 arrays or Views) and text embeddings of ``texts``."""
     if not clip_available(model_path):
         if Path(str(model_path)).expanduser().is_dir() and (Path(str(model_path)).expanduser() / "config.json").is_file():
-            from .vlm.hf import require_torch_transformers
-
             require_torch_transformers("CLIP score")
         raise _missing(model_path)
     images, texts = list(images), [str(t) for t in texts]

@@ -18,7 +18,10 @@ from collections import OrderedDict
 
 import numpy as np
 
+from .hf_models import (dtype_kwarg, load_error, model_dir, pil_image_processor_class, require_torch_transformers,
+                        resolve_device, resolve_dtype)
 from .segment import Segmentation, segmentation_from_mask
+from .vlm.base import image_sha
 
 _HINT_DINO = "GroundedSAM needs a local GroundingDINO dir (e.g. IDEA-Research/grounding-dino-tiny saved with save_pretrained)"
 _HINT_SAM = "GroundedSAM needs a local SAM dir (e.g. facebook/sam-vit-base saved with save_pretrained)"
@@ -42,9 +45,6 @@ class GroundedSAMSegmenter:
 
     def __init__(self, dino_path, sam_path, box_threshold: float = 0.35, text_threshold: float = 0.25,
                  device: str = "auto", dtype: str = "float32", embedding_cache: int = 8):
-        from .vlm.hf import (dtype_kwarg, load_error, model_dir, pil_image_processor_class,
-                             require_torch_transformers, resolve_device, resolve_dtype)
-
         self.dino_path = model_dir(dino_path, "GroundingDINO", _HINT_DINO)
         self.sam_path = model_dir(sam_path, "SAM", _HINT_SAM)
         require_torch_transformers("GroundedSAM")
@@ -99,8 +99,6 @@ class GroundedSAMSegmenter:
     # ---------------------------------------------------------------------------- segmentation
     def _image_embeddings(self, rgb: np.ndarray, inputs):
         """SAM's image embedding, cached per image (several POIs are segmented in the same view)."""
-        from .vlm.base import image_sha
-
         key = image_sha(rgb)
         emb = self._embeddings.get(key)
         if emb is None:
