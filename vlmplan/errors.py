@@ -88,6 +88,8 @@ class ReplyParseError(VlmError):
     def __init__(self, message: str, raw: str = ""):
         snippet = raw if len(raw) <= 200 else raw[:200] + "..."
         super().__init__(f"{message}; reply was: {snippet!r}")
+        self.message = message
+        """What the parser objected to, without the reply."""
         self.raw = raw
 
 

@@ -20,7 +20,7 @@ from .render import six_views
 from .scene import Scene
 from .segment import SALIENCY_THRESHOLD, GroundTruthSegmenter, Segmenter
 from .task import POI, Task
-from .vlm.base import VLM, Judgement, JudgeMode, JudgeQuery
+from .vlm import VLM, Judgement, JudgeMode, JudgeQuery
 
 
 @dataclass(frozen=True)

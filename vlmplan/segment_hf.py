@@ -21,7 +21,7 @@ import numpy as np
 from .hf_models import (dtype_kwarg, load_error, model_dir, pil_image_processor_class, require_torch_transformers,
                         resolve_device, resolve_dtype)
 from .segment import Segmentation, segmentation_from_mask
-from .vlm.base import image_sha
+from .vlm.types import image_sha
 
 _HINT_DINO = "GroundedSAM needs a local GroundingDINO dir (e.g. IDEA-Research/grounding-dino-tiny saved with save_pretrained)"
 _HINT_SAM = "GroundedSAM needs a local SAM dir (e.g. facebook/sam-vit-base saved with save_pretrained)"

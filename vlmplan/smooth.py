@@ -25,7 +25,7 @@ from .routing import Route
 from .scene import Scene
 from .segment import Segmenter
 from .task import Task
-from .vlm.base import VLM
+from .vlm import VLM
 
 
 @dataclass(frozen=True)

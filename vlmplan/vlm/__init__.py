@@ -9,6 +9,10 @@
 ``hf:<path>``          local transformers Qwen2.5-VL (optional ``adapter=<path>``)
 ``replay:<file>``      answers from a recorded transcript
 =====================  =================================================================
+
+Modules: ``types`` (Judgement, Usage, Prompt, JudgeQuery), ``prompts`` and ``parse`` (what is
+asked, how replies are read), ``calls`` (the one cache -> send -> parse -> re-ask loop of the
+prompted backends), ``base`` (the protocol), ``cache``, and one module per backend family.
 """
 
 from __future__ import annotations
@@ -18,7 +22,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import UnknownBackend
-from .base import VLM, Judgement, JudgeQuery, Prompt, PromptedVLM, Usage
+from .base import VLM, PromptedVLM
+from .cache import DiskCache
+from .types import Judgement, JudgeMode, JudgeQuery, OnParseFailure, Prompt, Usage
 
 
 @dataclass(frozen=True)
@@ -61,7 +67,9 @@ def make_vlm(spec: str | VLM, cache: bool | str | Path | None = None, **options)
     """A backend from its spec string (see the module table); a VLM instance passes through.
 
     cache: True = the default disk cache, a path = a cache there, False = none, None = on for
-    paid backends (openai, hf) only. Other options go to the backend (seed=, base_url=, ...).
+    paid backends (openai, hf) only. Other options go to the backend (seed=, base_url=, ...);
+    every prompted backend (openai, hf, replay) takes ``on_parse_failure='no'|'raise'``: what a
+    judge reply that never parses becomes (default 'no': a counted, logged 'no' per POI).
     """
     if isinstance(spec, VLM):
         return spec
@@ -77,11 +85,9 @@ def make_vlm(spec: str | VLM, cache: bool | str | Path | None = None, **options)
     if isinstance(vlm, PromptedVLM):
         use = entry.paid if cache is None else cache
         if use:
-            from .cache import DiskCache
-
             vlm.cache = DiskCache(None if use is True else use)
     return vlm
 
 
-__all__ = ["VLM", "PromptedVLM", "Judgement", "JudgeQuery", "Prompt", "Usage", "make_vlm",
-           "available_backends", "register_backend", "BackendEntry"]
+__all__ = ["VLM", "PromptedVLM", "Judgement", "JudgeMode", "JudgeQuery", "OnParseFailure", "Prompt", "Usage",
+           "make_vlm", "available_backends", "register_backend", "BackendEntry"]

@@ -11,115 +11,15 @@ Two kinds of backend:
 
 from __future__ import annotations
 
-import hashlib
-import io
-import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, fields
-from typing import Literal
-
-import numpy as np
 
 from ..errors import ReplyParseError
 from ..task import POI, Task
-
-JudgeMode = Literal["batched", "per_poi"]
-
-
-@dataclass(frozen=True)
-class Judgement:
-    """The judge's answer for one POI at one viewpoint."""
-
-    poi: str
-    """POI name."""
-    visible: bool
-    """The POI is visible in at least one of the views."""
-    relation_ok: bool
-    """The viewpoint satisfies the POI's relation (True for 'arbitrary')."""
-    reason: str = ""
-    """Short justification."""
-    raw: str = ""
-    """The raw reply text (or a description for ground-truth judges)."""
-    best_view: int | None = None
-    """Index of the view that shows the POI best, if the judge says."""
-
-    @property
-    def yes(self) -> bool:
-        return self.visible and self.relation_ok
-
-
-@dataclass
-class Usage:
-    """What a backend has spent."""
-
-    calls: int = 0
-    """Completed model calls (cache hits not counted)."""
-    cache_hits: int = 0
-    images: int = 0
-    prompt_tokens: int = 0
-    completion_tokens: int = 0
-    seconds: float = 0.0
-    parse_failures: int = 0
-    retries: int = 0
-    cost_usd: float = 0.0
-    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
-
-    def add(self, **kw) -> None:
-        with self._lock:
-            for k, v in kw.items():
-                setattr(self, k, getattr(self, k) + v)
-
-    def to_dict(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self) if not f.name.startswith("_")}
-
-
-@dataclass(frozen=True)
-class Prompt:
-    """One model call: a system text, a user text, and images."""
-
-    system: str
-    text: str
-    images: tuple[np.ndarray, ...] = ()
-    """(H, W, 3) uint8 images, sent in order after the text."""
-    kind: str = "judge"
-    """'extract' or 'judge' (for accounting and transcripts)."""
-
-    def key(self, backend_id: str) -> str:
-        """Cache key: backend id, both texts and the image hashes."""
-        h = hashlib.sha256()
-        for part in (backend_id, self.system, self.text):
-            h.update(part.encode())
-            h.update(b"\0")
-        for img in self.images:
-            h.update(image_sha(img).encode())
-        return h.hexdigest()
-
-
-def image_sha(img: np.ndarray) -> str:
-    a = np.ascontiguousarray(img, np.uint8)
-    return hashlib.sha256(str(a.shape).encode() + a.tobytes()).hexdigest()
-
-
-def png_bytes(img: np.ndarray) -> bytes:
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(np.asarray(img, np.uint8)).save(buf, format="PNG")
-    return buf.getvalue()
-
-
-@dataclass(frozen=True)
-class JudgeQuery:
-    """One viewpoint to judge: its views (six renders) and the POIs asked about."""
-
-    views: tuple
-    pois: tuple[POI, ...]
-    request: str | None = None
-    position: tuple[float, float, float] | None = None
-
+from . import parse, prompts
+from .types import Judgement, JudgeMode, JudgeQuery, Prompt, Usage
 
 class VLM(ABC):
     """A vision-language judge. Subclasses set ``spec`` and implement extract/judge."""
@@ -233,14 +133,10 @@ class PromptedVLM(VLM):
         raise AssertionError("unreachable")
 
     def extract(self, text: str, scene_hint: Sequence[str] | None = None) -> Task:
-        from . import parse, prompts
-
         return self.ask(prompts.extraction_prompt(text, scene_hint), parse=parse.parse_task_reply)
 
     def judge(self, views: Sequence, pois: Sequence[POI], request: str | None = None,
               scene=None, mode: JudgeMode = "batched") -> list[Judgement]:
-        from . import parse, prompts
-
         image = prompts.views_image(views, self.image_size)
         groups = [list(pois)] if mode == "batched" else [[p] for p in pois]
         out: list[Judgement] = []

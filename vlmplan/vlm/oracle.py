@@ -21,8 +21,9 @@ import numpy as np
 from ..errors import UnknownBackend, VlmError
 from ..relations import RelationConfig, relation_holds
 from ..task import POI, Task
-from .base import VLM, Judgement, JudgeMode
+from .base import VLM
 from .rules import parse_request
+from .types import Judgement, JudgeMode
 
 # Paper Table I: win rate (%) for over, inside, in front, around.
 TABLE_I: dict[str, dict[str, float]] = {

@@ -9,10 +9,11 @@ from __future__ import annotations
 import json
 import re
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 from ..errors import ReplyParseError, TaskError
 from ..task import POI, Task
-from .base import Judgement
+from .types import Judgement
 
 _TRUE = {"yes", "y", "true", "t", "1", "visible", "satisfied", "ok", "correct"}
 _FALSE = {"no", "n", "false", "f", "0", "not visible", "invisible", "unsatisfied", "not satisfied", "incorrect"}
@@ -130,6 +131,22 @@ def parse_judge_reply(text: str, pois: Sequence[POI]) -> list[Judgement]:
         out.append(Judgement(p.name, visible, relation_ok, str(it.get("reason", ""))[:500], text,
                              _view_index(best)))
     return out
+
+
+@dataclass(frozen=True)
+class JudgeReplyParser:
+    """:func:`parse_judge_reply` bound to the POIs of one judge prompt, and the answers that stand
+    in for a reply that never parses (:meth:`fallback`: a 'no' per POI, never a 'yes')."""
+
+    pois: tuple[POI, ...]
+
+    def __call__(self, text: str) -> list[Judgement]:
+        return parse_judge_reply(text, self.pois)
+
+    def fallback(self, error: ReplyParseError) -> list[Judgement]:
+        """One 'no' per POI (not visible, relation not satisfied), naming the parser's complaint."""
+        reason = f"unparseable reply: {getattr(error, 'message', str(error))}"
+        return [Judgement(p.name, False, False, reason, error.raw) for p in self.pois]
 
 
 def _view_index(best) -> int | None:

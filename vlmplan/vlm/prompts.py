@@ -4,6 +4,7 @@
 * Judging: eight in-context examples (one positive and one negative for each of over, inside,
   in front, around), the six labelled views as one composite image, and either all POIs of the
   viewpoint at once (``batched``, ours) or one POI per call (``per_poi``, the paper's mode).
+  :func:`judge_calls` is the one place a viewpoint becomes its prompts and their parsers.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..task import POI, RELATIONS
-from .base import Prompt
+from .parse import JudgeReplyParser
+from .types import JudgeMode, JudgeQuery, Prompt
 
 EXTRACT_SYSTEM = (
     "You plan inspection flights for a drone. You read a user's request and list the points of "
@@ -98,3 +100,14 @@ def views_image(views: Sequence, size: int = 512) -> np.ndarray:
         views = [View(cv2.resize(v.rgb, (size, size), interpolation=cv2.INTER_AREA), v.depth, v.object_id,
                       v.face_id, v.camera, v.name) for v in views]
     return composite(views)
+
+
+def judge_calls(query: JudgeQuery, mode: JudgeMode = "batched",
+                image_size: int = 512) -> list[tuple[Prompt, JudgeReplyParser]]:
+    """The prompts that judge one viewpoint, each with the parser of its reply: one prompt for
+    all POIs (``batched``) or one per POI (``per_poi``), all showing the same composite of the
+    views (each resized to ``image_size``). The judgements of the query are the parsed replies
+    concatenated in this order."""
+    image = views_image(query.views, image_size)
+    groups = [tuple(query.pois)] if mode == "batched" else [(p,) for p in query.pois]
+    return [(judge_prompt(g, image, query.request), JudgeReplyParser(g)) for g in groups]
