@@ -140,14 +140,19 @@ def test_resume_after_interruption(tmp_path, queries, k):
 # ---- malformed replies ------------------------------------------------------------------------
 
 def test_unparseable_reply_is_never_a_yes_nor_cached(tmp_path, queries):
-    bad = CountingVLM(garbage=True)
-    bad.cache = DiskCache(tmp_path)
-    with pytest.raises(ReplyParseError):
-        bad.judge(queries[0].views, POIS)
-    assert bad.usage.parse_failures == 1 + bad.reparse_retries
-    assert bad.n == 1 + bad.reparse_retries  # re-asked, then reported
-    assert len(DiskCache(tmp_path)) == 0  # nothing malformed was cached
-    assert bad.transcript == []
+    for policy in ("raise", "no"):
+        bad = CountingVLM(garbage=True)
+        bad.on_parse_failure = policy
+        bad.cache = DiskCache(tmp_path)
+        if policy == "raise":
+            with pytest.raises(ReplyParseError):
+                bad.judge(queries[0].views, POIS)
+        else:
+            assert not any(j.visible or j.relation_ok for j in bad.judge(queries[0].views, POIS))
+        assert bad.usage.parse_failures == 1 + bad.reparse_retries
+        assert bad.n == 1 + bad.reparse_retries  # re-asked, then reported
+        assert len(DiskCache(tmp_path)) == 0  # nothing malformed was cached
+        assert bad.transcript == []
 
 
 # ---- transcripts and replay ----------------------------------------------------------------------
@@ -224,3 +229,37 @@ def test_views_image_accepts_a_ready_composite():
 
     img = (np.arange(8 * 12 * 3) % 251).astype(np.uint8).reshape(8, 12, 3)
     np.testing.assert_array_equal(views_image(img), img)
+
+
+# ---- transcripts written before the vlm/ layout change ----------------------------------------------
+
+#: Recorded with the code at 3713a79 (before the shared call loop): a backend "fake:golden" judging
+#: two ready composites (batched) and one per POI, then one extraction.
+OLD_TRANSCRIPT = r"""
+{"transcript": 1, "backend": "fake:golden", "image_size": 512}
+{"key": "ead54104ed9ca3cf246d2ae28fecc33cac316dbc4b24822c612c456f51a91163", "kind": "judge", "reply": "{\"pois\": [{\"name\": \"boat\", \"visible\": false, \"relation_ok\": false, \"best_view\": \"-Z\", \"reason\": \"byte 180\"}, {\"name\": \"buoy\", \"visible\": false, \"relation_ok\": false, \"best_view\": \"-Z\", \"reason\": \"byte 124\"}]}"}
+{"key": "261a4cc562d3fbc850e1476b0a5bc03a6826fd632f349d104632bd3764c56d29", "kind": "judge", "reply": "{\"pois\": [{\"name\": \"boat\", \"visible\": true, \"relation_ok\": true, \"best_view\": \"-Z\", \"reason\": \"byte 235\"}, {\"name\": \"buoy\", \"visible\": false, \"relation_ok\": true, \"best_view\": \"-Z\", \"reason\": \"byte 250\"}]}"}
+{"key": "bd8c2b94018c6a8cde03d696eb26983df164dc7d853cf8d6eae9c6a4410687f0", "kind": "judge", "reply": "{\"pois\": [{\"name\": \"boat\", \"visible\": false, \"relation_ok\": true, \"best_view\": \"-Z\", \"reason\": \"byte 94\"}]}"}
+{"key": "d07d14bbe82c47f8863b0d06d6d60b6cf834e0eec5d9393f6b87db5d71d813d7", "kind": "judge", "reply": "{\"pois\": [{\"name\": \"buoy\", \"visible\": true, \"relation_ok\": false, \"best_view\": \"-Z\", \"reason\": \"byte 1\"}]}"}
+{"key": "8e44c0ae94d0db9fdbed9fdcc668a29ffd23e0ca8c3735bb7666b6abd1167bd1", "kind": "extract", "reply": "{\"ordered\": [{\"name\": \"boat\", \"relation\": \"over\"}], \"unordered\": [{\"name\": \"buoy\", \"relation\": \"around\"}]}"}
+"""
+
+
+def _golden_image(seed: int) -> np.ndarray:
+    return ((np.arange(12 * 18 * 3) * (seed + 1)) % 251).astype(np.uint8).reshape(12, 18, 3)
+
+
+def test_a_transcript_recorded_before_the_refactor_replays(tmp_path):
+    path = tmp_path / "old.jsonl"
+    path.write_text(OLD_TRANSCRIPT.strip() + "\n")
+    replay = make_vlm(f"replay:{path}", on_parse_failure="raise")  # a miss or a bad reply would raise
+    pois = (POI("boat", "over"), POI("buoy", "around"))
+    qs = [JudgeQuery(_golden_image(0), pois, "fly over the boat"), JudgeQuery(_golden_image(1), pois, None)]
+    got = replay.judge_many(qs) + replay.judge_many(qs[:1], mode="per_poi")
+    assert [[(j.poi, j.visible, j.relation_ok, j.best_view, j.reason) for j in r] for r in got] == [
+        [("boat", False, False, 5, "byte 180"), ("buoy", False, False, 5, "byte 124")],
+        [("boat", True, True, 5, "byte 235"), ("buoy", False, True, 5, "byte 250")],
+        [("boat", False, True, 5, "byte 94"), ("buoy", True, False, 5, "byte 1")]]
+    task = replay.extract("first fly over the boat, also look at the buoy", scene_hint=["boat", "buoy"])
+    assert task == Task((POI("boat", "over"),), (POI("buoy", "around"),))
+    assert replay.usage.calls == 5 and replay.usage.parse_failures == 0

@@ -29,7 +29,7 @@ from vlmplan.errors import BackendUnavailable, ReplyParseError, VlmError
 from vlmplan.task import POI
 from vlmplan.vlm import JudgeQuery, make_vlm, prompts
 
-OPTS = dict(image_size=32, max_new_tokens=8, device="cpu", cache=False)
+OPTS = dict(image_size=32, max_new_tokens=8, device="cpu", cache=False, on_parse_failure="raise")
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
@@ -80,7 +80,8 @@ def _delta(vlm, before):
 
 
 def test_loads_through_registry(vlm, qwen_dir):
-    from vlmplan.vlm.hf import DEFAULT_CHAT_TEMPLATE, HFVLM
+    from vlmplan.vlm.hf import HFVLM
+    from vlmplan.vlm.hf_processor import DEFAULT_CHAT_TEMPLATE
 
     assert isinstance(vlm, HFVLM)
     assert type(vlm.model).__name__ == "Qwen2_5_VLForConditionalGeneration"
@@ -116,6 +117,19 @@ def test_judge_runs_generate_and_noise_is_a_parse_failure(vlm, viewpoints):
     assert d["calls"] == 2 and d["parse_failures"] == 2  # both per-POI prompts generated (one batch), both fail
 
 
+def test_noise_is_a_counted_no_by_default(qwen_dir, viewpoints, tmp_path):
+    """With the default on_parse_failure='no', the tiny model's noise becomes a 'no' per POI,
+    counted and never cached; extraction still raises (there is no safe default task)."""
+    v = make_vlm("hf:" + str(qwen_dir), **{**OPTS, "on_parse_failure": "no", "cache": tmp_path / "c"})
+    out = v.judge(viewpoints[0], [POI("crate", "over"), POI("tower", "around")], request="inspect")
+    assert [(j.poi, j.yes) for j in out] == [("crate", False), ("tower", False)]
+    assert all(j.reason.startswith("unparseable reply: ") and j.raw == out[0].raw for j in out)
+    assert (v.usage.calls, v.usage.parse_failures, v.usage.unparsed_answers, v.usage.retries) == (1, 1, 2, 0)
+    assert len(v.cache) == 0 and v.transcript == []
+    with pytest.raises(ReplyParseError):
+        v.extract("first fly over the crate, then look at the tower", scene_hint=["crate", "tower"])
+
+
 def test_extract_goes_through_the_same_parser(vlm):
     before = _usage(vlm)
     with pytest.raises(ReplyParseError):
@@ -127,7 +141,7 @@ def test_extract_goes_through_the_same_parser(vlm):
 def _short_prompts(vlm, viewpoints):
     """Prompts of very different lengths (a real ~2300-token judge prompt among short ones), with
     none, one or two images."""
-    from vlmplan.vlm.base import Prompt
+    from vlmplan.vlm import Prompt
 
     imgs = [prompts.views_image(v, vlm.image_size) for v in viewpoints]
     return [Prompt("You judge views.", "Is the crate visible?", (imgs[0],)),
@@ -218,11 +232,11 @@ def test_judge_many_maps_parseable_replies_back_to_queries(vlm, viewpoints, monk
     d = _delta(vlm, before)
     assert d["parse_failures"] == 1 and d["calls"] == 1 and d["cache_hits"] == 2  # others parsed from cache
     monkeypatch.setattr(vlm, "reparse_retries", 1)  # the base class's re-ask rule, if a backend wants it
-    before = _usage(vlm)
+    before, before_retries = _usage(vlm), vlm.usage.retries
     with pytest.raises(ReplyParseError):
         vlm.judge_many(qs)
     d = _delta(vlm, before)
-    assert d["parse_failures"] == 2 and d["calls"] == 2 and vlm.usage.retries >= 1
+    assert d["parse_failures"] == 2 and d["calls"] == 2 and vlm.usage.retries - before_retries == 1
 
 
 def test_pixel_bounds_and_backend_id(qwen_dir, vlm, viewpoints):
@@ -239,7 +253,7 @@ def test_pixel_bounds_and_backend_id(qwen_dir, vlm, viewpoints):
 
 
 def test_chat_template_from_model_dir(tmp_path, qwen_dir):
-    from vlmplan.vlm.hf import DEFAULT_CHAT_TEMPLATE
+    from vlmplan.vlm.hf_processor import DEFAULT_CHAT_TEMPLATE
 
     marked = DEFAULT_CHAT_TEMPLATE.replace("<|im_start|>assistant\n", "<|im_start|>assistant\nMARK:")
     d = make_tiny_qwen25vl(tmp_path / "with_template", chat_template=marked)

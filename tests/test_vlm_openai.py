@@ -145,7 +145,7 @@ def test_429_retry_after_is_honoured(server, views):
     assert out[0].yes
     t0, t1 = (r["time"] for r in server.requests)
     assert t1 - t0 >= 1.0
-    assert vlm.usage.retries == 1 and vlm.usage.calls == 1
+    assert vlm.usage.api_retries == 1 and vlm.usage.retries == 0 and vlm.usage.calls == 1
 
 
 def test_retry_after_parsing():
@@ -165,13 +165,13 @@ def test_repeated_500s_exhaust_retries(server, views):
         vlm.judge(views, POIS[:1])
     msg = str(e.value)
     assert "HTTP 500" in msg and "gpt-4o" in msg and "4 attempts" in msg and "\n" not in msg
-    assert server.calls == 4 and vlm.usage.retries == 3 and vlm.usage.calls == 0
+    assert server.calls == 4 and vlm.usage.api_retries == 3 and vlm.usage.calls == 0
 
 
 def test_503_then_success(server, views):
     server.push(Reply.error(503), Reply.error(502))
     vlm = vlm_for(server)
-    assert vlm.judge(views, POIS[:1])[0].yes and vlm.usage.retries == 2
+    assert vlm.judge(views, POIS[:1])[0].yes and vlm.usage.api_retries == 2 and vlm.usage.retries == 0
 
 
 def test_timeout_is_retried_then_api_error(server, views):
@@ -180,7 +180,7 @@ def test_timeout_is_retried_then_api_error(server, views):
     t0 = time.monotonic()
     with pytest.raises(ApiError, match="timed out after 0.25 s after 2 attempts"):
         vlm.judge(views, POIS[:1])
-    assert time.monotonic() - t0 < 3 and server.calls == 2 and vlm.usage.retries == 1
+    assert time.monotonic() - t0 < 3 and server.calls == 2 and vlm.usage.api_retries == 1
 
 
 def test_connection_error_is_retried_then_api_error(views):
@@ -190,7 +190,7 @@ def test_connection_error_is_retried_then_api_error(views):
                    max_retries=2)
     with pytest.raises(ApiError, match="connection error.*after 3 attempts"):
         vlm.judge(views, POIS[:1])
-    assert vlm.usage.retries == 2
+    assert vlm.usage.api_retries == 2
 
 
 @pytest.mark.parametrize("status", [401, 403])
@@ -199,7 +199,7 @@ def test_key_rejected_without_retries(server, views, status):
     vlm = vlm_for(server)
     with pytest.raises(ApiError, match=f"key rejected \\(HTTP {status}\\)"):
         vlm.judge(views, POIS[:1])
-    assert server.calls == 1 and vlm.usage.retries == 0
+    assert server.calls == 1 and vlm.usage.api_retries == 0
 
 
 def test_wrong_key_against_a_keyed_server(views):
@@ -223,10 +223,11 @@ def test_400_carries_the_server_message(server, views):
 
 def test_malformed_reply_is_a_parse_failure_never_an_answer(server, views, tmp_path):
     server.push(Reply.malformed(), Reply.malformed('{"pois": [{"name": "other", "visible": true}]}'))
-    vlm = vlm_for(server, cache=tmp_path / "c", reparse_retries=1)
+    vlm = vlm_for(server, cache=tmp_path / "c", reparse_retries=1, on_parse_failure="raise")
     with pytest.raises(ReplyParseError):
         vlm.judge(views, POIS[:1])
     assert vlm.usage.parse_failures == 2 and vlm.usage.calls == 2 and server.calls == 2
+    assert vlm.usage.retries == 1 and vlm.usage.api_retries == 0 and vlm.usage.unparsed_answers == 0
     assert len(DiskCache(tmp_path / "c")) == 0  # a malformed reply is never cached
     # the next run asks again (and gets a good answer), instead of replaying the bad one forever
     again = vlm_for(server, cache=tmp_path / "c")
@@ -237,7 +238,7 @@ def test_reparse_retry_recovers_and_caches_only_the_good_reply(server, views, tm
     server.push(Reply.malformed("no JSON here"))
     vlm = vlm_for(server, cache=tmp_path / "c")
     assert vlm.judge(views, POIS[:1])[0].yes
-    assert vlm.usage.parse_failures == 1 and vlm.usage.calls == 2
+    assert vlm.usage.parse_failures == 1 and vlm.usage.calls == 2 and vlm.usage.retries == 1
     (entry,) = DiskCache(tmp_path / "c").entries()
     assert json.loads(entry["reply"])["pois"][0]["name"] == "box"
     again = vlm_for(server, cache=tmp_path / "c")
@@ -255,11 +256,62 @@ def test_reparse_retries_zero_and_extract_failure(server):
 
 def test_judge_many_parse_failure_keeps_the_other_answers(server, views, tmp_path):
     server.judge_rule = lambda poi, body: "nope" if poi["name"] == "p2" else (True, True)
-    vlm = vlm_for(server, cache=tmp_path / "c", concurrency=4, reparse_retries=0)
+    vlm = vlm_for(server, cache=tmp_path / "c", concurrency=4, reparse_retries=0, on_parse_failure="raise")
     queries = [JudgeQuery(tuple(views), (POI(f"p{i}"),)) for i in range(5)]
     with pytest.raises(ReplyParseError):
         vlm.judge_many(queries)
     assert len(DiskCache(tmp_path / "c")) == 4 and vlm.usage.parse_failures == 1
+
+
+def test_judge_many_parse_failure_is_a_counted_no_by_default(server, views, tmp_path, caplog):
+    server.judge_rule = lambda poi, body: "nope" if poi["name"] == "p2" else (True, True)
+    vlm = vlm_for(server, cache=tmp_path / "c", concurrency=4)
+    queries = [JudgeQuery(tuple(views), (POI(f"p{i}"),)) for i in range(5)]
+    with caplog.at_level(logging.WARNING, logger="vlmplan.vlm"):
+        out = vlm.judge_many(queries)
+    assert [r[0].yes for r in out] == [True, True, False, True, True]
+    no = out[2][0]
+    assert (no.poi, no.visible, no.relation_ok, no.raw) == ("p2", False, False, "nope")
+    assert no.reason.startswith("unparseable reply: no JSON object")
+    u = vlm.usage
+    assert (u.calls, u.parse_failures, u.retries, u.unparsed_answers) == (6, 2, 1, 1)  # p2 asked twice
+    assert "p2" in caplog.text and "answered no" in caplog.text
+    assert len(DiskCache(tmp_path / "c")) == 4  # the malformed reply is not cached
+    server.judge_rule = None  # the server is fixed: a rerun asks only the prompt that failed
+    calls = server.calls
+    again = vlm_for(server, cache=tmp_path / "c", concurrency=4)
+    assert all(r[0].yes for r in again.judge_many(queries))
+    assert server.calls == calls + 1 and again.usage.cache_hits == 4
+
+
+def test_replies_before_an_api_error_are_cached(server, views, tmp_path):
+    """Each reply is cached as it arrives, so an outage mid-run loses nothing already paid for."""
+    server.push(Reply.ok(), Reply.ok(), Reply.error(401))
+    queries = [JudgeQuery(tuple(views), (POI(f"p{i}"),)) for i in range(5)]
+    vlm = vlm_for(server, cache=tmp_path / "c", concurrency=1)
+    with pytest.raises(ApiError):
+        vlm.judge_many(queries)
+    assert len(DiskCache(tmp_path / "c")) == 2 and vlm.usage.calls == 2
+    resumed = vlm_for(server, cache=tmp_path / "c", concurrency=1)
+    resumed.judge_many(queries)
+    assert resumed.usage.cache_hits == 2 and resumed.usage.calls == 3 and server.calls == 3 + 3
+
+
+def test_api_retries_and_reparse_retries_are_counted_apart(server, views):
+    server.push(Reply.error(503), Reply.malformed(), Reply.error(429), Reply.ok())
+    vlm = vlm_for(server)
+    assert vlm.judge(views, POIS[:1])[0].yes
+    u = vlm.usage
+    assert (u.calls, u.api_retries, u.retries, u.parse_failures) == (2, 2, 1, 1) and server.calls == 4
+    d = vlm.describe()
+    assert d["api_retries"] == 2 and d["retries"] == 1 and d["on_parse_failure"] == "no"
+
+
+def test_on_parse_failure_is_checked():
+    from vlmplan.errors import VlmError
+
+    with pytest.raises(VlmError, match="on_parse_failure 'maybe'; valid: raise, no"):
+        make_vlm("openai:gpt-4o", api_key=KEY, on_parse_failure="maybe")
 
 
 # ------------------------------------------------------------------ concurrency

@@ -4,9 +4,12 @@ Two kinds of backend:
 
 * ground-truth judges (``oracle``, ``sim:*``) answer from the scene's annotations;
 * prompted models (``openai:*``, ``hf:*``, ``replay:*``) subclass :class:`PromptedVLM` and only
-  implement :meth:`PromptedVLM.complete` (a :class:`Prompt` in, raw text out). Prompt building,
-  reply parsing, caching and accounting live here, so every model is parsed the same way and a
-  reply that cannot be parsed is a counted failure, never a 'yes'.
+  implement the hook that sends prompts: :meth:`PromptedVLM.send_many` (many prompts, each reply
+  reported as it arrives; openai overlaps them, hf batches them) or, for a backend that answers
+  one prompt at a time, :meth:`PromptedVLM.complete` (replay). Prompt building
+  (vlmplan.vlm.prompts), reply parsing (vlmplan.vlm.parse), caching, re-asks and accounting
+  (vlmplan.vlm.calls) are shared, so every model is parsed the same way and a reply that cannot
+  be parsed is a counted failure or a counted 'no', never a 'yes'.
 """
 
 from __future__ import annotations
@@ -16,10 +19,12 @@ from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 
-from ..errors import ReplyParseError
 from ..task import POI, Task
-from . import parse, prompts
-from .types import Judgement, JudgeMode, JudgeQuery, Prompt, Usage
+from .calls import OnReply, ask_many, check_on_parse_failure
+from .parse import parse_task_reply
+from .prompts import extraction_prompt, judge_calls
+from .types import Judgement, JudgeMode, JudgeQuery, OnParseFailure, Prompt, Usage
+
 
 class VLM(ABC):
     """A vision-language judge. Subclasses set ``spec`` and implement extract/judge."""
@@ -61,22 +66,43 @@ class VLM(ABC):
 
 
 class PromptedVLM(VLM):
-    """A backend that answers prompts with text; parsing and caching are shared."""
+    """A backend that answers prompts with text; the call loop, parsing and caching are shared."""
 
     cache = None
     """Optional DiskCache (vlmplan.vlm.cache); set by make_vlm(..., cache=...)."""
     image_size: int = 512
     """Each of the six views is resized to this many pixels a side before compositing."""
+    reparse_retries: int = 1
+    """How often a prompt whose reply does not parse is sent again (the same prompt, so cache
+    keys and replays stay those of a clean run)."""
+    on_parse_failure: OnParseFailure = "no"
+    """A judge reply that still does not parse: 'no' (a counted, logged 'no' per POI) or 'raise'."""
+
+    def __init__(self, on_parse_failure: OnParseFailure = "no"):
+        super().__init__()
+        self.on_parse_failure = check_on_parse_failure(on_parse_failure)
 
     @property
     def backend_id(self) -> str:
         """Identity for cache keys: the spec plus anything that changes answers."""
         return self.spec
 
-    @abstractmethod
+    # ------------------------------------------------------------------ the backend's hook
+
     def complete(self, prompt: Prompt) -> tuple[str, dict]:
         """Send one prompt; return (reply text, usage dict with optional prompt_tokens,
-        completion_tokens, cost_usd). Raise ApiError on failure."""
+        completion_tokens, cost_usd). Raise ApiError on failure. Implement this or send_many."""
+        raise NotImplementedError(f"{type(self).__name__} implements neither send_many nor complete")
+
+    def send_many(self, prompts: Sequence[Prompt], on_reply: OnReply) -> None:
+        """Send every prompt and call ``on_reply(i, text, info)`` as each reply arrives, or raise
+        ApiError. This default sends them one at a time through :meth:`complete`."""
+        for i, prompt in enumerate(prompts):
+            t0 = time.perf_counter()
+            text, info = self.complete(prompt)
+            on_reply(i, text, {"seconds": time.perf_counter() - t0, **info})
+
+    # ------------------------------------------------------------------ the call loop
 
     @property
     def transcript(self) -> list[dict]:
@@ -86,61 +112,69 @@ class PromptedVLM(VLM):
     def _record(self, key: str, prompt: Prompt, reply: str) -> None:
         self.transcript.append({"key": key, "kind": prompt.kind, "reply": reply})
 
-    reparse_retries: int = 1
-    """How often a prompt whose reply does not parse is sent again (the same prompt, so cache
-    keys and replays stay those of a clean run)."""
+    def _ask_many(self, prompts: Sequence[Prompt], parses, done=None) -> list:
+        return ask_many(prompts, parses, send_many=self.send_many, backend_id=self.backend_id, usage=self.usage,
+                        cache=self.cache, record=self._record, reparse_retries=self.reparse_retries,
+                        on_parse_failure=self.on_parse_failure, where=self.spec, done=done)
+
+    def ask_many(self, prompts: Sequence[Prompt], parses=None, progress=None) -> list:
+        """The parsed answer to each prompt, through the cache, with accounting (vlmplan.vlm.calls).
+
+        ``parses``: one function of the reply text per prompt (None: raw texts). Only replies
+        that parse are cached and recorded; a cached reply that fails to parse is a miss;
+        identical prompts are asked once; a malformed reply is re-asked up to
+        ``reparse_retries`` times, then becomes its parser's fallback (``on_parse_failure='no'``)
+        or raises the first ReplyParseError once the other prompts are answered.
+        ``progress.update(1)`` per prompt answered.
+        """
+        return self._ask_many(prompts, parses, None if progress is None else (lambda i: progress.update(1)))
 
     def ask(self, prompt: Prompt, parse=None):
-        """complete() through the cache, with accounting.
+        """:meth:`ask_many` for one prompt."""
+        return self.ask_many([prompt], [parse])[0]
 
-        With ``parse`` (a function of the reply text), the parsed value is returned, and only a
-        reply that parses is cached and recorded: a cached reply that fails to parse counts as a
-        miss, and a malformed fresh reply is re-asked up to ``reparse_retries`` times, each
-        failure counted in ``usage.parse_failures``; the last ReplyParseError propagates.
-        """
-        key = prompt.key(self.backend_id)
-        if self.cache is not None:
-            hit = self.cache.get(key)
-            if hit is not None:
-                try:
-                    value = parse(hit) if parse is not None else hit
-                except ReplyParseError:
-                    pass  # a stale malformed entry: ask again and overwrite it
-                else:
-                    self.usage.add(cache_hits=1)
-                    self._record(key, prompt, hit)
-                    return value
-        attempts = 1 + (max(0, int(self.reparse_retries)) if parse is not None else 0)
-        for attempt in range(attempts):
-            t0 = time.perf_counter()
-            text, info = self.complete(prompt)
-            self.usage.add(calls=1, images=len(prompt.images), seconds=time.perf_counter() - t0,
-                           prompt_tokens=int(info.get("prompt_tokens", 0) or 0),
-                           completion_tokens=int(info.get("completion_tokens", 0) or 0),
-                           cost_usd=float(info.get("cost_usd", 0.0) or 0.0))
-            try:
-                value = parse(text) if parse is not None else text
-            except ReplyParseError:
-                self.usage.add(parse_failures=1)
-                if attempt == attempts - 1:
-                    raise
-                self.usage.add(retries=1)
-                continue
-            if self.cache is not None:
-                self.cache.put(key, text, backend=self.backend_id, kind=prompt.kind, text=prompt.text)
-            self._record(key, prompt, text)
-            return value
-        raise AssertionError("unreachable")
+    # ------------------------------------------------------------------ the VLM protocol
 
     def extract(self, text: str, scene_hint: Sequence[str] | None = None) -> Task:
-        return self.ask(prompts.extraction_prompt(text, scene_hint), parse=parse.parse_task_reply)
+        """A reply that does not parse always raises ReplyParseError (there is no safe default task)."""
+        return self.ask(extraction_prompt(text, scene_hint), parse_task_reply)
 
     def judge(self, views: Sequence, pois: Sequence[POI], request: str | None = None,
               scene=None, mode: JudgeMode = "batched") -> list[Judgement]:
-        image = prompts.views_image(views, self.image_size)
-        groups = [list(pois)] if mode == "batched" else [[p] for p in pois]
-        out: list[Judgement] = []
-        for group in groups:
-            out.extend(self.ask(prompts.judge_prompt(group, image, request),
-                                parse=lambda text, g=group: parse.parse_judge_reply(text, g)))
-        return out
+        return self.judge_many([JudgeQuery(views, tuple(pois), request)], scene=scene, mode=mode)[0]
+
+    def judge_many(self, queries: Sequence[JudgeQuery], scene=None, mode: JudgeMode = "batched",
+                   progress=None) -> list[list[Judgement]]:
+        """Every prompt of every query (vlmplan.vlm.prompts.judge_calls) through one call of the
+        loop, so a backend overlaps or batches all of them; results in query order,
+        ``progress.update(1)`` per query answered. An ApiError stops the rest (what was answered
+        is cached); a reply that never parses is a 'no' per POI, or, with
+        ``on_parse_failure='raise'``, the first ReplyParseError once the other queries are done."""
+        queries = list(queries)
+        calls, owner = [], []
+        for q, query in enumerate(queries):
+            for call in judge_calls(query, mode, self.image_size):
+                calls.append(call)
+                owner.append(q)
+        left = [0] * len(queries)
+        for q in owner:
+            left[q] += 1
+        if progress is not None:
+            for q in range(len(queries)):
+                if not left[q]:
+                    progress.update(1)
+
+        def done(i: int) -> None:
+            left[owner[i]] -= 1
+            if progress is not None and not left[owner[i]]:
+                progress.update(1)
+
+        values = self._ask_many([p for p, _ in calls], [f for _, f in calls], done)
+        results: list[list[Judgement]] = [[] for _ in queries]
+        for q, judgements in zip(owner, values):
+            results[q].extend(judgements)
+        return results
+
+    def describe(self) -> dict:
+        return {**super().describe(), "reparse_retries": self.reparse_retries,
+                "on_parse_failure": self.on_parse_failure}

@@ -11,13 +11,17 @@
   a :class:`Qwen2_5_VLProcessor` subclass that has no video processor. Tokenizer, image-processor
   settings and chat template come from the model directory (a Qwen-style default template when the
   directory has none).
+  (vlmplan.vlm.hf_processor; the loading helpers shared with GroundedSAM and CLIP are in
+  vlmplan.hf_models).
 * Decoding is greedy (``do_sample=False``), so answers are reproducible and cacheable.
-  :meth:`HFVLM.judge_many` runs all prompts through ``generate`` in left-padded batches of
+  :meth:`HFVLM.send_many`, the backend's hook into the shared call loop (vlmplan.vlm.calls),
+  runs all prompts of a ``judge_many`` call through ``generate`` in left-padded batches of
   ``batch_size``; greedy results equal one-at-a-time results.
 * Prompt building, strict reply parsing, the disk cache and usage accounting are shared with the
   other prompted backends (:class:`~vlmplan.vlm.base.PromptedVLM`): a reply the parser rejects is
   a counted failure, never a 'yes', and is never cached. It is not re-asked either
-  (``reparse_retries = 0``): greedy decoding would only repeat it.
+  (``reparse_retries = 0``): greedy decoding would only repeat it; it becomes a 'no' or a
+  ReplyParseError (``on_parse_failure``).
 
 ``import vlmplan.vlm.hf`` is cheap: torch, transformers and peft are imported when a model is made.
 """
@@ -25,150 +29,18 @@
 from __future__ import annotations
 
 import hashlib
-import json
+import inspect
+import time
 from collections.abc import Sequence
-from dataclasses import fields
-from functools import lru_cache
 from pathlib import Path
 
-from ..errors import BackendUnavailable, ReplyParseError, VlmError
-from .base import JudgeMode, JudgeQuery, Judgement, Prompt, PromptedVLM
-
-DTYPES = ("auto", "float32", "bfloat16", "float16")
-
-#: Used when the model directory ships no chat template: Qwen's format (system / user / assistant
-#: turns between <|im_start|> and <|im_end|>, each image as <|vision_start|><|image_pad|><|vision_end|>).
-DEFAULT_CHAT_TEMPLATE = (
-    "{% for m in messages %}<|im_start|>{{ m['role'] }}\n"
-    "{% if m['content'] is string %}{{ m['content'] }}"
-    "{% else %}{% for c in m['content'] %}"
-    "{% if c['type'] == 'image' or 'image' in c %}<|vision_start|><|image_pad|><|vision_end|>"
-    "{% elif c['type'] == 'text' %}{{ c['text'] }}{% endif %}"
-    "{% endfor %}{% endif %}<|im_end|>\n{% endfor %}"
-    "{% if add_generation_prompt %}<|im_start|>assistant\n{% endif %}"
-)
-
-_WEIGHT_FILES = ("model.safetensors", "model.safetensors.index.json", "pytorch_model.bin",
-                 "pytorch_model.bin.index.json")
-
-
-# --------------------------------------------------------------------------------------------
-# helpers shared with vlmplan.segment_hf and vlmplan.clip_score
-# --------------------------------------------------------------------------------------------
-
-def require_torch_transformers(what: str) -> None:
-    """Raise BackendUnavailable (one line) when torch or transformers cannot be imported."""
-    try:
-        import torch  # noqa: F401
-        import transformers  # noqa: F401
-    except ImportError as e:
-        raise BackendUnavailable(f"{what} needs torch and transformers ({e}); install them with "
-                                 "pip install 'vlmplan[hf]'") from None
-
-
-def model_dir(path, what: str, hint: str = "") -> Path:
-    """``path`` as a directory holding a transformers model (config.json + weights), else
-    BackendUnavailable naming what is missing."""
-    if path is None or str(path).strip() == "":
-        raise BackendUnavailable(f"{what}: no model path given{'; ' + hint if hint else ''}")
-    p = Path(path).expanduser()
-    if not p.is_dir():
-        raise BackendUnavailable(f"{what}: no model directory at {p}{'; ' + hint if hint else ''}")
-    if not (p / "config.json").is_file() or not any((p / f).is_file() for f in _WEIGHT_FILES):
-        raise BackendUnavailable(f"{what}: {p} holds no transformers model (config.json and "
-                                 f"model.safetensors or pytorch_model.bin expected){'; ' + hint if hint else ''}")
-    return p
-
-
-def pil_image_processor_class(name: str):
-    """The torchvision-free image processor: ``<name>Pil`` (transformers >= 5), else ``<name>``
-    (in transformers 4 the class without 'Fast' is the PIL/numpy one)."""
-    import transformers
-
-    cls = getattr(transformers, name + "Pil", None)
-    if cls is None:
-        cls = getattr(transformers, name, None)
-    if cls is None:
-        raise BackendUnavailable(f"this transformers ({transformers.__version__}) has no {name}")
-    return cls
-
-
-def resolve_device(device: str) -> str:
-    """'auto' -> 'cuda' when available, else 'cpu'; anything else is passed to torch."""
-    import torch
-
-    if device in (None, "", "auto"):
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    return str(device)
-
-
-def resolve_dtype(dtype, device: str):
-    """'auto' -> bfloat16 on a GPU that supports it (float16 on one that does not), float32 on CPU."""
-    import torch
-
-    if not isinstance(dtype, str):
-        return dtype
-    if dtype not in DTYPES:
-        raise VlmError(f"unknown dtype {dtype!r}; valid: {', '.join(DTYPES)}")
-    if dtype == "auto":
-        if device.startswith("cuda"):
-            return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
-        return torch.float32
-    return getattr(torch, dtype)
-
-
-def dtype_kwarg() -> str:
-    """from_pretrained's keyword for the dtype: 'dtype' from transformers 4.56 on, 'torch_dtype' before."""
-    import transformers
-    from packaging.version import Version
-
-    return "dtype" if Version(transformers.__version__) >= Version("4.56") else "torch_dtype"
-
-
-def load_error(what: str, path, err: Exception) -> BackendUnavailable:
-    msg = str(err).strip().splitlines()[0] if str(err).strip() else ""
-    return BackendUnavailable(f"{what}: cannot load {path}: {type(err).__name__}: {msg[:300]}")
-
-
-@lru_cache(maxsize=None)
-def _image_only_processor_class():
-    """Qwen2_5_VLProcessor without the video processor (every video processor needs torchvision)."""
-    from transformers import Qwen2_5_VLProcessor
-    from transformers.processing_utils import ProcessorMixin
-
-    class Qwen25VLImageOnlyProcessor(Qwen2_5_VLProcessor):
-        """Qwen2_5_VLProcessor for images only (no torchvision needed)."""
-
-        attributes = ["image_processor", "tokenizer"]  # transformers 4 reads this; 5 reads __init__
-
-        def __init__(self, image_processor=None, tokenizer=None, chat_template=None, **kwargs):
-            self.image_token = getattr(tokenizer, "image_token", None) or "<|image_pad|>"
-            self.video_token = getattr(tokenizer, "video_token", None) or "<|video_pad|>"
-            self.image_token_id = tokenizer.convert_tokens_to_ids(self.image_token)
-            self.video_token_id = tokenizer.convert_tokens_to_ids(self.video_token)
-            ProcessorMixin.__init__(self, image_processor, tokenizer, chat_template=chat_template)
-
-    return Qwen25VLImageOnlyProcessor
-
-
-def _read_chat_template(path: Path, tokenizer) -> tuple[str, str]:
-    """(template, where it came from): the model dir's chat_template.jinja / chat_template.json,
-    then the tokenizer's, then :data:`DEFAULT_CHAT_TEMPLATE`."""
-    jinja = path / "chat_template.jinja"
-    if jinja.is_file():
-        return jinja.read_text(), str(jinja)
-    js = path / "chat_template.json"
-    if js.is_file():
-        data = json.loads(js.read_text())
-        tmpl = data.get("chat_template") if isinstance(data, dict) else None
-        if isinstance(tmpl, str) and tmpl.strip():
-            return tmpl, str(js)
-    tmpl = getattr(tokenizer, "chat_template", None)
-    if isinstance(tmpl, dict):
-        tmpl = tmpl.get("default") or next(iter(tmpl.values()), None)
-    if isinstance(tmpl, str) and tmpl.strip():
-        return tmpl, "tokenizer"
-    return DEFAULT_CHAT_TEMPLATE, "default"
+from ..errors import BackendUnavailable, VlmError
+from ..hf_models import (dtype_kwarg, load_error, model_dir, pil_image_processor_class, require_torch_transformers,
+                         resolve_device, resolve_dtype)
+from .base import PromptedVLM
+from .calls import OnReply
+from .hf_processor import image_only_processor_class, read_chat_template
+from .types import OnParseFailure, Prompt
 
 
 def _fingerprint(path: Path) -> str:
@@ -203,6 +75,7 @@ class HFVLM(PromptedVLM):
     chat_template: a Jinja template to use instead of the model directory's.
     repetition_penalty: overrides the model's generation_config (Qwen2.5-VL ships 1.05).
     reparse_retries: re-asks after a reply that does not parse (0: greedy would repeat it).
+    on_parse_failure: a judge reply that does not parse is a 'no' per POI ('no') or raises ('raise').
     An unknown option is a VlmError that lists these.
     """
 
@@ -215,11 +88,9 @@ class HFVLM(PromptedVLM):
                  max_new_tokens: int = 512, min_pixels: int | None = None, max_pixels: int | None = None,
                  batch_size: int = 4, image_size: int = 512, attn_implementation: str | None = None,
                  chat_template: str | None = None, repetition_penalty: float | None = None,
-                 reparse_retries: int = 0, **unknown):
-        super().__init__()
+                 reparse_retries: int = 0, on_parse_failure: OnParseFailure = "no", **unknown):
+        super().__init__(on_parse_failure)
         if unknown:
-            import inspect
-
             valid = [n for n in inspect.signature(HFVLM.__init__).parameters if n not in ("self", "path", "unknown")]
             raise VlmError(f"hf: unknown option(s) {', '.join(sorted(unknown))}; valid: {', '.join(valid)}")
         self.reparse_retries = int(reparse_retries)
@@ -256,9 +127,9 @@ class HFVLM(PromptedVLM):
         if chat_template is not None:
             self.chat_template, self.chat_template_source = chat_template, "option"
         else:
-            self.chat_template, self.chat_template_source = _read_chat_template(self.path, tokenizer)
+            self.chat_template, self.chat_template_source = read_chat_template(self.path, tokenizer)
         self.tokenizer = tokenizer
-        self.processor = _image_only_processor_class()(image_processor=image_processor, tokenizer=tokenizer,
+        self.processor = image_only_processor_class()(image_processor=image_processor, tokenizer=tokenizer,
                                                        chat_template=self.chat_template)
 
         kw = {dtype_kwarg(): self.dtype}
@@ -375,120 +246,19 @@ class HFVLM(PromptedVLM):
     def complete(self, prompt: Prompt) -> tuple[str, dict]:
         return self.complete_many([prompt])[0]
 
-    def ask_many(self, prompts: Sequence[Prompt], parses: Sequence | None = None) -> list:
-        """:meth:`ask` for many prompts at once, with the same cache, accounting and re-ask rules,
-        misses generated in batches of ``batch_size`` (identical prompts once).
-
-        ``parses``: one function of the reply text per prompt (or None for raw texts). Only
-        replies that parse are cached and recorded; a cached reply that does not parse is a miss;
-        a fresh one that does not parse is counted in ``usage.parse_failures`` and re-asked up to
-        ``reparse_retries`` times. Returns one value per prompt, or, for a prompt whose last
-        reply did not parse, the ReplyParseError (the caller decides when to raise it).
-        """
-        import time
-
-        n = len(prompts)
-        parses = list(parses) if parses is not None else [None] * n
-        keys = [p.key(self.backend_id) for p in prompts]
-        unset = object()
-        values: list = [unset] * n
-        todo: dict[str, list[int]] = {}
-
-        def parsed(i: int, text: str):
-            return parses[i](text) if parses[i] is not None else text
-
-        for i, k in enumerate(keys):
-            if k in todo:
-                todo[k].append(i)
-                continue
-            hit = self.cache.get(k) if self.cache is not None else None
-            if hit is not None:
-                try:
-                    values[i] = parsed(i, hit)
-                except ReplyParseError:
-                    pass  # a stale malformed entry: ask again and overwrite it
-                else:
-                    self.usage.add(cache_hits=1)
-                    self._record(k, prompts[i], hit)
-                    continue
-            todo[k] = [i]
-        attempts = 1 + (max(0, int(self.reparse_retries)) if any(f is not None for f in parses) else 0)
-        pending = list(todo.items())
-        for attempt in range(attempts):
-            again = []
-            for b in range(0, len(pending), self.batch_size):
-                chunk = pending[b:b + self.batch_size]
-                batch = [prompts[idx[0]] for _, idx in chunk]
-                t0 = time.perf_counter()
-                results = self.complete_many(batch)
-                self.usage.add(seconds=time.perf_counter() - t0)
-                for (k, idx), p, (text, info) in zip(chunk, batch, results):
-                    self.usage.add(calls=1, images=len(p.images), prompt_tokens=info.get("prompt_tokens", 0),
-                                   completion_tokens=info.get("completion_tokens", 0))
-                    try:
-                        got = [parsed(i, text) for i in idx]
-                    except ReplyParseError as e:
-                        self.usage.add(parse_failures=1)
-                        if attempt < attempts - 1:
-                            self.usage.add(retries=1)
-                            again.append((k, idx))
-                        else:
-                            for i in idx:
-                                values[i] = e
-                        continue
-                    if self.cache is not None:
-                        self.cache.put(k, text, backend=self.backend_id, kind=p.kind, text=p.text)
-                    self._record(k, p, text)
-                    for i, v in zip(idx, got):
-                        values[i] = v
-            pending = again
-            if not pending:
-                break
-        return values
-
-    # ---------------------------------------------------------------------------- judging
-    def judge(self, views: Sequence, pois, request: str | None = None, scene=None,
-              mode: JudgeMode = "batched") -> list[Judgement]:
-        return self.judge_many([JudgeQuery(views, tuple(pois), request)], scene=scene, mode=mode)[0]
-
-    def judge_many(self, queries: Sequence[JudgeQuery], scene=None, mode: JudgeMode = "batched",
-                   progress=None) -> list[list[Judgement]]:
-        """All prompts of all queries (one per viewpoint, or one per POI with mode='per_poi')
-        through :meth:`ask_many`: generated in batches of ``batch_size``, parsed strictly, only
-        parseable replies cached. As with the openai backend, a reply that does not parse does not
-        stop the other queries; once all are done the first ReplyParseError in query order is
-        raised (each failure already counted in ``usage.parse_failures``)."""
-        from . import parse, prompts
-
-        flat, parses, sizes = [], [], []
-        for q in queries:
-            image = prompts.views_image(q.views, self.image_size)
-            groups = [list(q.pois)] if mode == "batched" else [[p] for p in q.pois]
-            for g in groups:
-                flat.append(prompts.judge_prompt(g, image, q.request))
-                parses.append(lambda text, g=g: parse.parse_judge_reply(text, g))
-            sizes.append(len(groups))
-        values = self.ask_many(flat, parses)
-        results: list[list[Judgement]] = []
-        first_error: ReplyParseError | None = None
-        pos = 0
-        for size in sizes:
-            mine, pos = values[pos:pos + size], pos + size
-            errors = [v for v in mine if isinstance(v, ReplyParseError)]
-            if errors:
-                first_error = first_error or errors[0]
-                results.append([])
-            else:
-                results.append([j for v in mine for j in v])
-            if progress is not None:
-                progress.update(1)
-        if first_error is not None:
-            raise first_error
-        return results
+    def send_many(self, prompts: Sequence[Prompt], on_reply: OnReply) -> None:
+        """The call loop's hook: greedy replies in batches of ``batch_size``, each batch's replies
+        handed to ``on_reply`` (and so cached) as soon as its ``generate`` returns."""
+        for b in range(0, len(prompts), self.batch_size):
+            chunk = list(prompts[b:b + self.batch_size])
+            t0 = time.perf_counter()
+            results = self.complete_many(chunk)
+            seconds = (time.perf_counter() - t0) / len(chunk)  # the batch's time, shared by its prompts
+            for k, (text, info) in enumerate(results):
+                on_reply(b + k, text, {**info, "seconds": seconds})
 
     def describe(self) -> dict:
         lo, hi = self.pixel_bounds
-        usage = {f.name: getattr(self.usage, f.name) for f in fields(self.usage) if not f.name.startswith("_")}
-        return {"backend": self.spec, **usage, "model": str(self.path), "adapter": str(self.adapter) if self.adapter else None,
+        return {**super().describe(), "model": str(self.path), "adapter": str(self.adapter) if self.adapter else None,
                 "device": self.device, "dtype": str(self.dtype).replace("torch.", ""),
                 "max_new_tokens": self.max_new_tokens, "min_pixels": lo, "max_pixels": hi}

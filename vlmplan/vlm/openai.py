@@ -28,23 +28,23 @@ from __future__ import annotations
 
 import asyncio
 import base64
-import email.utils
+import inspect
 import io
-import math
 import os
 import random
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import fields
 from typing import Literal
 from urllib.parse import urlsplit, urlunsplit
 
 import numpy as np
 
-from ..errors import ApiError, BackendUnavailable, ReplyParseError, VlmError
-from ..task import POI, Task
-from .base import Judgement, JudgeMode, JudgeQuery, Prompt, PromptedVLM
+from ..errors import ApiError, BackendUnavailable, VlmError
+from .base import PromptedVLM
+from .calls import OnReply
+from .openai_retry import Secret, backoff_s, one_line, retry_after_s, server_message
+from .types import OnParseFailure, Prompt
 
 OPENAI_BASE_URL = "https://api.openai.com/v1"
 
@@ -103,57 +103,6 @@ def image_data_url(img: np.ndarray, fmt: ImageFormat = "png", quality: int = 90)
     return f"data:image/{fmt};base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
-def retry_after_s(headers) -> float | None:
-    """Seconds a server asks us to wait (``retry-after-ms``, ``Retry-After`` seconds or date)."""
-    if headers is None:
-        return None
-    try:
-        ms = headers.get("retry-after-ms")
-        if ms is not None:
-            return max(0.0, float(ms) / 1000.0)
-        value = headers.get("retry-after")
-    except (AttributeError, TypeError, ValueError):
-        return None
-    if value is None:
-        return None
-    try:
-        s = float(value)
-        return max(0.0, s) if math.isfinite(s) else None
-    except ValueError:
-        pass
-    try:
-        when = email.utils.parsedate_to_datetime(value)
-    except (TypeError, ValueError):
-        return None
-    return max(0.0, when.timestamp() - time.time())
-
-
-class _Secret:
-    """A string that never shows itself in repr/str."""
-
-    __slots__ = ("_value",)
-
-    def __init__(self, value: str):
-        self._value = value
-
-    def reveal(self) -> str:
-        return self._value
-
-    def __repr__(self) -> str:
-        return "'***'"
-
-    __str__ = __repr__
-
-    def __reduce__(self):
-        raise TypeError("an API key is not picklable; make the backend again with make_vlm")
-
-    def __copy__(self):
-        return self
-
-    def __deepcopy__(self, memo):
-        return self
-
-
 class OpenAIVLM(PromptedVLM):
     """An OpenAI-compatible chat model as a judge and task extractor (see the module docstring).
 
@@ -174,6 +123,8 @@ class OpenAIVLM(PromptedVLM):
     detail: OpenAI's image detail (``high`` / ``low`` / ``auto``; None leaves the field out).
     json_mode: send ``response_format={"type": "json_object"}`` (not every local server has it).
     reparse_retries: re-send the same prompt this many times after a reply that does not parse.
+    on_parse_failure: a judge reply that still does not parse is a 'no' per POI ('no') or raises
+        ReplyParseError ('raise').
     price: (input, output) USD per 1M tokens, overriding the built-in table.
     """
 
@@ -194,10 +145,11 @@ class OpenAIVLM(PromptedVLM):
         detail: Detail | None = "high",
         json_mode: bool = False,
         reparse_retries: int = 1,
+        on_parse_failure: OnParseFailure = "no",
         price: tuple[float, float] | None = None,
         **unknown,
     ):
-        super().__init__()
+        super().__init__(on_parse_failure)
         if unknown:
             raise VlmError(f"openai: unknown option(s) {', '.join(sorted(unknown))}; valid: "
                            + ", ".join(_option_names()))
@@ -223,7 +175,7 @@ class OpenAIVLM(PromptedVLM):
                 raise BackendUnavailable(f"openai:{model} needs an API key: set OPENAI_API_KEY or pass "
                                          "api_key= (or base_url= for a local server)")
             key = "EMPTY"
-        self._key = _Secret(key)
+        self._key = Secret(key)
         self.spec = f"openai:{model}"
         self.concurrency = int(concurrency)
         self.max_retries = max(0, int(max_retries))
@@ -259,11 +211,8 @@ class OpenAIVLM(PromptedVLM):
         return f"${self.price[0]:.2f} / ${self.price[1]:.2f} per 1M input / output tokens"
 
     def describe(self) -> dict:
-        # (not super().describe(): Usage.to_dict() deep-copies its lock and fails; see base.py)
-        usage = {f.name: getattr(self.usage, f.name) for f in fields(self.usage) if not f.name.startswith("_")}
-        return {"backend": self.spec, **usage, "model": self.model, "base_url": public_url(self.base_url),
-                "price": self.price_text(), "concurrency": self.concurrency,
-                "reparse_retries": self.reparse_retries}
+        return {**super().describe(), "model": self.model, "base_url": public_url(self.base_url),
+                "price": self.price_text(), "concurrency": self.concurrency}
 
     def __repr__(self) -> str:
         return f"OpenAIVLM(model={self.model!r}, base_url={public_url(self.base_url)!r})"
@@ -296,13 +245,9 @@ class OpenAIVLM(PromptedVLM):
         return openai.AsyncOpenAI(api_key=self._key.reveal(), base_url=self.base_url, max_retries=0,
                                   timeout=self.timeout_s)
 
-    def _backoff(self, attempt: int, retry_after: float | None) -> float:
-        if retry_after is not None:
-            return min(retry_after, 600.0) * self._rng.uniform(1.0, 1.1)
-        return min(self.max_backoff_s, self.backoff_s * 2 ** attempt) * self._rng.uniform(0.5, 1.0)
-
     async def _acomplete(self, client, prompt: Prompt) -> tuple[str, dict]:
-        """One prompt through the API with retries; (reply text, usage info). Raises ApiError."""
+        """One prompt through the API with retries (each counted in ``usage.api_retries``);
+        (reply text, usage info). Raises ApiError."""
         import openai
 
         messages = await asyncio.to_thread(self.messages, prompt)
@@ -319,28 +264,28 @@ class OpenAIVLM(PromptedVLM):
                                "OPENAI_API_KEY or api_key=") from None
             except openai.BadRequestError as e:
                 raise ApiError(f"{self._where()}: request rejected (HTTP 400): "
-                               f"{self._scrub(_one_line(_server_message(e)))}") from None
+                               f"{self._scrub(one_line(server_message(e)))}") from None
             except openai.APIStatusError as e:
                 if not (e.status_code in (408, 409, 429) or e.status_code >= 500):
                     raise ApiError(f"{self._where()}: HTTP {e.status_code}: "
-                                   f"{self._scrub(_one_line(_server_message(e)))}") from None
+                                   f"{self._scrub(one_line(server_message(e)))}") from None
                 last = f"HTTP {e.status_code}"
                 retry_after = retry_after_s(getattr(e.response, "headers", None))
             except openai.APITimeoutError:
                 last = f"timed out after {self.timeout_s:g} s"
             except openai.APIConnectionError as e:
                 cause = e.__cause__ or e
-                last = f"connection error ({self._scrub(_one_line(type(cause).__name__ + ': ' + str(cause)))})"
+                last = f"connection error ({self._scrub(one_line(type(cause).__name__ + ': ' + str(cause)))})"
             except openai.APIResponseValidationError as e:
                 raise ApiError(f"{self._where()}: the server's reply is not a chat completion "
                                f"(HTTP {e.status_code})") from None
             except openai.OpenAIError as e:
-                raise ApiError(f"{self._where()}: {self._scrub(_one_line(type(e).__name__ + ': ' + str(e)))}") from None
+                raise ApiError(f"{self._where()}: {self._scrub(one_line(type(e).__name__ + ': ' + str(e)))}") from None
             else:
                 return self._reply(resp)
             if attempt < self.max_retries:
-                self.usage.add(retries=1)
-                await asyncio.sleep(self._backoff(attempt, retry_after))
+                self.usage.add(api_retries=1)
+                await asyncio.sleep(backoff_s(attempt, retry_after, self.backoff_s, self.max_backoff_s, self._rng))
         raise ApiError(f"{self._where()}: {last} after {self.max_retries + 1} attempts")
 
     def _reply(self, resp) -> tuple[str, dict]:
@@ -353,54 +298,6 @@ class OpenAIVLM(PromptedVLM):
         ct = int(getattr(u, "completion_tokens", 0) or 0) if u is not None else 0
         cost = 0.0 if self.price is None else (pt * self.price[0] + ct * self.price[1]) / 1e6
         return text, {"prompt_tokens": pt, "completion_tokens": ct, "cost_usd": cost}
-
-    # ------------------------------------------------------------------ cache + parse
-
-    async def _aask(self, client, prompt: Prompt, parse: Callable[[str], object]):
-        """The parsed answer to ``prompt``: from the cache, else from the API (re-asked up to
-        ``reparse_retries`` times if the reply does not parse). Only parsed replies are cached."""
-        key = prompt.key(self.backend_id)
-        if self.cache is not None:
-            hit = self.cache.get(key)
-            if hit is not None:
-                try:
-                    out = parse(hit)
-                except ReplyParseError:
-                    pass  # a stale entry that does not parse: ask again and overwrite it
-                else:
-                    self.usage.add(cache_hits=1)
-                    self._record(key, prompt, hit)
-                    return out
-        for attempt in range(self.reparse_retries + 1):
-            t0 = time.perf_counter()
-            text, info = await self._acomplete(client, prompt)
-            self.usage.add(calls=1, images=len(prompt.images), seconds=time.perf_counter() - t0,
-                           prompt_tokens=info["prompt_tokens"], completion_tokens=info["completion_tokens"],
-                           cost_usd=info["cost_usd"])
-            try:
-                out = parse(text)
-            except ReplyParseError:
-                self.usage.add(parse_failures=1)
-                if attempt == self.reparse_retries:
-                    raise
-                continue
-            if self.cache is not None:
-                self.cache.put(key, text, backend=self.backend_id, kind=prompt.kind, text=prompt.text)
-            self._record(key, prompt, text)
-            return out
-        raise AssertionError("unreachable")
-
-    async def _ajudge(self, client, views, pois: Sequence[POI], request: str | None,
-                      mode: JudgeMode) -> list[Judgement]:
-        from . import parse, prompts
-
-        image = await asyncio.to_thread(prompts.views_image, views, self.image_size)
-        groups = [list(pois)] if mode == "batched" else [[p] for p in pois]
-        out: list[Judgement] = []
-        for group in groups:
-            prompt = prompts.judge_prompt(group, image, request)
-            out.extend(await self._aask(client, prompt, lambda t, g=group: parse.parse_judge_reply(t, g)))
-        return out
 
     # ------------------------------------------------------------------ event loop
 
@@ -421,81 +318,40 @@ class OpenAIVLM(PromptedVLM):
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="vlmplan-openai") as pool:
             return pool.submit(asyncio.run, main()).result()
 
-    # ------------------------------------------------------------------ the VLM protocol
+    # ------------------------------------------------------------------ the call loop's hook
 
     def complete(self, prompt: Prompt) -> tuple[str, dict]:
-        """One prompt, synchronously, with retries (no cache: :meth:`ask` adds it)."""
+        """One prompt, synchronously, with retries (no cache, no accounting: :meth:`ask` adds them)."""
         return self._run(lambda client: self._acomplete(client, prompt))
 
-    def extract(self, text: str, scene_hint: Sequence[str] | None = None) -> Task:
-        from . import parse, prompts
+    def send_many(self, prompts: Sequence[Prompt], on_reply: OnReply) -> None:
+        """All prompts concurrently, at most ``concurrency`` in flight, each reply handed to
+        ``on_reply`` (parsed and cached by the call loop) as it arrives. An API failure (after
+        retries) cancels the prompts not yet answered and raises ApiError."""
+        if not prompts:
+            return
 
-        prompt = prompts.extraction_prompt(text, scene_hint)
-        return self._run(lambda client: self._aask(client, prompt, parse.parse_task_reply))
-
-    def judge(self, views: Sequence, pois: Sequence[POI], request: str | None = None,
-              scene=None, mode: JudgeMode = "batched") -> list[Judgement]:
-        return self._run(lambda client: self._ajudge(client, views, pois, request, mode))
-
-    def judge_many(self, queries: Sequence[JudgeQuery], scene=None, mode: JudgeMode = "batched",
-                   progress=None) -> list[list[Judgement]]:
-        """All queries concurrently, at most ``concurrency`` in flight; results in query order.
-
-        An API failure (after retries) cancels the rest and raises ApiError. A reply that does
-        not parse lets the other queries finish (their answers are cached) and then raises the
-        first ReplyParseError in query order.
-        """
-        queries = list(queries)
-        if not queries:
-            return []
-
-        async def all_queries(client):
+        async def all_prompts(client):
             sem = asyncio.Semaphore(self.concurrency)
 
-            async def one(q: JudgeQuery):
+            async def one(i: int, prompt: Prompt):
                 async with sem:
-                    try:
-                        out = await self._ajudge(client, q.views, q.pois, q.request, mode)
-                    except ReplyParseError as e:
-                        out = e
-                if progress is not None:
-                    progress.update(1)
-                return out
+                    t0 = time.perf_counter()
+                    text, info = await self._acomplete(client, prompt)
+                    on_reply(i, text, {**info, "seconds": time.perf_counter() - t0})
 
-            tasks = [asyncio.ensure_future(one(q)) for q in queries]
+            tasks = [asyncio.ensure_future(one(i, p)) for i, p in enumerate(prompts)]
             try:
-                return await asyncio.gather(*tasks)
+                await asyncio.gather(*tasks)
             except BaseException:  # an ApiError (or Ctrl-C): stop the rest, then raise
                 for t in tasks:
                     t.cancel()
                 await asyncio.gather(*tasks, return_exceptions=True)
                 raise
 
-        results = self._run(all_queries)
-        for r in results:
-            if isinstance(r, ReplyParseError):
-                raise r
-        return results
+        self._run(all_prompts)
 
 
 def _option_names() -> list[str]:
-    import inspect
-
     return [n for n, p in inspect.signature(OpenAIVLM.__init__).parameters.items()
             if n not in ("self", "model") and p.kind is not p.VAR_KEYWORD]
-
-
-def _server_message(e) -> str:
-    body = getattr(e, "body", None)
-    if isinstance(body, dict):
-        err = body.get("error", body)
-        if isinstance(err, dict) and err.get("message"):
-            return str(err["message"])
-        if isinstance(err, str):
-            return err
-    return str(getattr(e, "message", "") or e)
-
-
-def _one_line(text: str, limit: int = 300) -> str:
-    text = " ".join(str(text).split())
-    return text if len(text) <= limit else text[:limit] + "..."

@@ -4,7 +4,9 @@ A transcript is JSON lines: a header ``{"transcript": 1, "backend": "<original s
 ``{"key", "kind", "reply"}`` per call. The prompts are rebuilt exactly as the original run
 built them, so the keys match; a query the transcript lacks is a ReplayMiss naming it.
 Transcripts come from ``Plan.vlm_transcript`` (written by Plan.save as transcript.jsonl) or
-``DiskCache.export_transcript``.
+``DiskCache.export_transcript``. Replies are looked up one prompt at a time (:meth:`complete`,
+the simplest hook of the shared call loop in vlmplan.vlm.calls); parsing, accounting and the
+``on_parse_failure`` policy are those of every prompted backend.
 """
 
 from __future__ import annotations
@@ -13,14 +15,15 @@ import json
 from pathlib import Path
 
 from ..errors import ReplayMiss, VlmError
-from .base import Prompt, PromptedVLM
+from .base import PromptedVLM
+from .types import OnParseFailure, Prompt
 
 
 class ReplayVLM(PromptedVLM):
-    concurrency = 4
+    """Answers from a transcript (see the module docstring)."""
 
-    def __init__(self, path: str | Path):
-        super().__init__()
+    def __init__(self, path: str | Path, on_parse_failure: OnParseFailure = "no"):
+        super().__init__(on_parse_failure)
         self.path = Path(path)
         if not self.path.exists():
             raise VlmError(f"replay transcript not found: {self.path}")
