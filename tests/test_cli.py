@@ -96,6 +96,7 @@ def test_plan_against_an_openai_compatible_server(tmp_path):
     assert plan["vlm"]["backend"].startswith("openai:gpt-4o")
     assert calls >= plan["metrics"]["roadmap_nodes"] and plan["vlm"]["calls"] == calls
     assert plan["vlm"]["prompt_tokens"] > 0
+    assert plan["vlm"]["retries"] == plan["vlm"]["api_retries"] == plan["vlm"]["unparsed_answers"] == 0
     # the key is never written anywhere nor printed
     for f in list(out.rglob("*")) + list((tmp_path / "cache").rglob("*")):
         if f.is_file():
@@ -108,3 +109,19 @@ def test_plan_against_an_openai_compatible_server(tmp_path):
     assert r2.returncode == 0, r2.stderr
     replayed = json.loads((out2 / "plan.json").read_text())
     assert replayed["waypoints"] == plan["waypoints"]
+
+
+def test_summary_warns_about_answers_taken_as_no(tmp_path):
+    from types import SimpleNamespace
+
+    from vlmplan.cli import _summary
+    from vlmplan.task import POI, Task
+
+    def stub(unparsed):
+        return SimpleNamespace(scene=SimpleNamespace(name="yard", n_faces=12), vlm=SimpleNamespace(spec="openai:gpt-4o"),
+                               request="fly over the box", task=Task((POI("box", "over"),)),
+                               metrics={"steps": 3, "vlm": {"backend": "openai:gpt-4o", "calls": 9,
+                                                            "unparsed_answers": unparsed}})
+
+    assert "never parsed" not in _summary(stub(0), tmp_path, 1.0)
+    assert "warning: 2 answer(s) came from judge replies that never parsed" in _summary(stub(2), tmp_path, 1.0)

@@ -77,6 +77,10 @@ def _summary(plan, out: Path, seconds: float) -> str:
     if plan.vlm.spec in ("oracle",) or plan.vlm.spec.startswith("sim:"):
         lines.append(f"note: answers came from the {plan.vlm.spec} judge (ground truth"
                      f"{' + simulated errors' if plan.vlm.spec.startswith('sim:') else ''}), not from a real VLM")
+    unparsed = plan.metrics.get("vlm", {}).get("unparsed_answers", 0)
+    if unparsed:
+        lines.append(f"warning: {unparsed} answer(s) came from judge replies that never parsed and were taken "
+                     "as 'no' (plan.json vlm.unparsed_answers; on_parse_failure='raise' stops instead)")
     return "\n".join(lines)
 
 

@@ -8,7 +8,8 @@
   the POI with saliency > 0.5), relation satisfaction (the visit position satisfies the POI's
   relation), order satisfied (ordered POIs are visited in order), fraction of mesh triangles
   seen by the keyframe cameras;
-* VLM calls, images, tokens and seconds (from the backend's usage).
+* VLM calls, images, tokens, seconds, re-asks (retries), API retries and answers taken as no
+  because their reply never parsed (from the backend's usage).
 """
 
 from __future__ import annotations
@@ -126,7 +127,8 @@ def plan_metrics(plan) -> dict:
     m["vlm"] = {"backend": plan.vlm.spec, "calls": u.calls, "calls_perceive": plan.perception.calls,
                 "calls_smooth": plan.smoothed.calls, "images": u.images, "prompt_tokens": u.prompt_tokens,
                 "completion_tokens": u.completion_tokens, "seconds": round(u.seconds, 3),
-                "cache_hits": u.cache_hits, "parse_failures": u.parse_failures, "cost_usd": round(u.cost_usd, 4)}
+                "cache_hits": u.cache_hits, "parse_failures": u.parse_failures, "retries": u.retries,
+                "api_retries": u.api_retries, "unparsed_answers": u.unparsed_answers, "cost_usd": round(u.cost_usd, 4)}
     return m
 
 
