@@ -9,15 +9,18 @@ How a call goes:
 
 * the prompt (vlmplan.vlm.prompts) becomes a system message and a user message with the text and
   the six-view composite as a base64 PNG (or JPEG) data URL; temperature 0;
-* calls run on the SDK's async client, at most ``concurrency`` in flight (an asyncio semaphore)
-  on a private event loop; inside Jupyter, where a loop already runs, that private loop runs in
-  a worker thread;
+* :meth:`OpenAIVLM.send_many`, the backend's hook into the shared call loop
+  (vlmplan.vlm.calls), sends every prompt of a ``judge_many`` call on the SDK's async client, at
+  most ``concurrency`` in flight (an asyncio semaphore) on a private event loop; inside Jupyter,
+  where a loop already runs, that private loop runs in a worker thread;
 * 429, 5xx, timeouts and connection errors are retried with exponential backoff and jitter,
-  honouring ``Retry-After``; 401/403 fail at once ("key rejected"), 400 with the server's message;
-* a reply goes through the shared strict parser (vlmplan.vlm.parse). A reply that does not parse
-  is a counted failure (``usage.parse_failures``), never an answer; the same prompt is re-sent
-  up to ``reparse_retries`` times. Only replies that parsed are written to the disk cache, so a
-  malformed reply is never replayed from the cache on the next run.
+  honouring ``Retry-After`` (vlmplan.vlm.openai_retry), each counted in ``usage.api_retries``;
+  401/403 fail at once ("key rejected"), 400 with the server's message;
+* the call loop parses each reply with the shared strict parser (vlmplan.vlm.parse) as it
+  arrives, and caches it only if it parses. A reply that does not parse is counted
+  (``usage.parse_failures``) and the same prompt re-sent up to ``reparse_retries`` times
+  (``usage.retries``); then it is a 'no' or a ReplyParseError (``on_parse_failure``), never a
+  yes. A malformed reply is never written to the disk cache, so it is never replayed from it.
 
 The API key is held privately: it is never logged, cached, written to a plan or transcript, shown
 by ``repr``/``describe()`` or part of ``spec``/``backend_id`` (which name the model and the
