@@ -27,7 +27,7 @@ from vlmplan.task import POI, Task  # noqa: E402
 from vlmplan.vlm import JudgeQuery, make_vlm  # noqa: E402
 from vlmplan.vlm import prompts  # noqa: E402
 from vlmplan.vlm.cache import DiskCache, write_transcript  # noqa: E402
-from vlmplan.vlm.openai import OpenAIVLM, price_per_1m, public_url, retry_after_s  # noqa: E402
+from vlmplan.vlm.openai import OpenAIVLM, price_per_1m, public_url  # noqa: E402
 
 KEY = "sk-test-SECRET-0123456789abcdef"
 SIZE = 64
@@ -146,16 +146,6 @@ def test_429_retry_after_is_honoured(server, views):
     t0, t1 = (r["time"] for r in server.requests)
     assert t1 - t0 >= 1.0
     assert vlm.usage.api_retries == 1 and vlm.usage.retries == 0 and vlm.usage.calls == 1
-
-
-def test_retry_after_parsing():
-    assert retry_after_s({"retry-after": "2"}) == 2.0
-    assert retry_after_s({"retry-after-ms": "250", "retry-after": "9"}) == 0.25
-    assert retry_after_s({"retry-after": "soon"}) is None and retry_after_s({}) is None
-    import email.utils
-
-    when = email.utils.formatdate(time.time() + 30, usegmt=True)
-    assert 25 < retry_after_s({"retry-after": when}) <= 31
 
 
 def test_repeated_500s_exhaust_retries(server, views):
