@@ -13,7 +13,8 @@
 * coverage as the paper measures it: the fraction of mesh triangles seen from at least one
   roadmap view (``coverage_roadmap``), beside the fraction the flown keyframes see
   (``faces_seen``); order satisfied (ordered POIs are visited in order);
-* VLM calls, images, tokens and seconds (from the backend's usage).
+* VLM calls, images, tokens, seconds, re-asks (retries), API retries and answers taken as no
+  because their reply never parsed (from the backend's usage).
 """
 
 from __future__ import annotations
@@ -135,7 +136,8 @@ def plan_metrics(plan) -> dict:
     m["vlm"] = {"backend": plan.vlm.spec, "calls": u.calls, "calls_perceive": plan.perception.calls,
                 "calls_smooth": plan.smoothed.calls, "images": u.images, "prompt_tokens": u.prompt_tokens,
                 "completion_tokens": u.completion_tokens, "seconds": round(u.seconds, 3),
-                "cache_hits": u.cache_hits, "parse_failures": u.parse_failures, "cost_usd": round(u.cost_usd, 4)}
+                "cache_hits": u.cache_hits, "parse_failures": u.parse_failures, "retries": u.retries,
+                "api_retries": u.api_retries, "unparsed_answers": u.unparsed_answers, "cost_usd": round(u.cost_usd, 4)}
     return m
 
 

@@ -22,7 +22,7 @@ from .render import six_views
 from .scene import Scene
 from .segment import SALIENCY_THRESHOLD, Segmenter, best_view, default_segmenter_spec, make_segmenter
 from .task import POI, Task
-from .vlm.base import VLM, Judgement, JudgeMode, JudgeQuery
+from .vlm import VLM, Judgement, JudgeMode, JudgeQuery
 
 
 @dataclass(frozen=True)
