@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -89,7 +90,7 @@ def test_plan_against_an_openai_compatible_server(tmp_path):
     env = {**os.environ, "OPENAI_API_KEY": key, "VLMPLAN_CACHE": str(tmp_path / "cache")}
     with FakeOpenAIServer() as server:
         r = run("plan", "--scene", str(glb), "--task", str(task), "--config", str(cfg), "--out", str(out),
-                "--vlm", "openai:gpt-4o", "--base-url", server.base_url, env=env)
+                "--vlm", "openai:gpt-4o", "--base-url", server.base_url, "--segmenter", "ground-truth", env=env)
         calls = len(server.requests)
     assert r.returncode == 0, r.stderr
     plan = json.loads((out / "plan.json").read_text())
@@ -105,7 +106,7 @@ def test_plan_against_an_openai_compatible_server(tmp_path):
     # a replay of the recorded transcript gives the same plan with no server at all
     out2 = tmp_path / "replayed"
     r2 = run("plan", "--scene", str(glb), "--task", str(task), "--config", str(cfg), "--out", str(out2),
-             "--vlm", f"replay:{out / 'transcript.jsonl'}", env=env)
+             "--vlm", f"replay:{out / 'transcript.jsonl'}", "--segmenter", "ground-truth", env=env)
     assert r2.returncode == 0, r2.stderr
     replayed = json.loads((out2 / "plan.json").read_text())
     assert replayed["waypoints"] == plan["waypoints"]
@@ -119,9 +120,71 @@ def test_summary_warns_about_answers_taken_as_no(tmp_path):
 
     def stub(unparsed):
         return SimpleNamespace(scene=SimpleNamespace(name="yard", n_faces=12), vlm=SimpleNamespace(spec="openai:gpt-4o"),
-                               request="fly over the box", task=Task((POI("box", "over"),)),
+                               request="fly over the box", task=Task((POI("box", "over"),)), segmenter="vlm-box",
+                               start=None, end=None, warnings=[],
                                metrics={"steps": 3, "vlm": {"backend": "openai:gpt-4o", "calls": 9,
                                                             "unparsed_answers": unparsed}})
 
     assert "never parsed" not in _summary(stub(0), tmp_path, 1.0)
     assert "warning: 2 answer(s) came from judge replies that never parsed" in _summary(stub(2), tmp_path, 1.0)
+
+
+def _unannotated_copy(name: str, tmp_path):
+    """A built-in scene written as GLB + a sidecar that annotates nothing (a scan, as a user has it)."""
+    from vlmplan.scenes import load_scene, save_scene
+
+    twin = load_scene(name)
+    glb = save_scene(twin, tmp_path / f"{name}_scan.glb")
+    side_path = glb.with_name(glb.stem + ".scene.json")
+    side = json.loads(side_path.read_text())
+    side["objects"], side["requests"] = {}, []
+    side_path.write_text(json.dumps(side))
+    return twin, glb
+
+
+def test_unannotated_scan_plans_with_a_real_judge_and_the_vlm_box_segmenter(tmp_path, capsys):
+    """The paper's main use: a mesh without annotations, a real judge (openai:, here against a scripted
+    server that answers from a labelling of the scene's annotated twin: a stand-in for a VLM) and
+    the vlm-box segmenter. Run in-process (cli.main) so the server's labelling sees the images."""
+    from vlmplan.cli import main
+    from vlmplan.relations import Box, relation_holds
+    from vlmplan.scenes import load_scene
+    from vlmplan.testing import OracleServer
+
+    twin, glb = _unannotated_copy("lab", tmp_path)
+    assert not load_scene(glb).objects
+    out = tmp_path / "out"
+    with OracleServer(twin) as server, server.watching():
+        code = main(["plan", "--scene", str(glb), "--request", twin.requests[0], "--vlm", "openai:oracle-double",
+                     "--base-url", server.base_url, "--segmenter", "vlm-box", "--no-cache", "--out", str(out)])
+        assert server.unknown_images == 0
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "segmenter vlm-box" in printed
+    plan = json.loads((out / "plan.json").read_text())
+    assert plan["segmenter"] == "vlm-box" and plan["vlm"]["segmenter"] == "vlm-box"
+    assert plan["metrics"]["poi_coverage"] is None  # no annotations: nothing to grade against here
+    for v in plan["visits"]:  # graded against the twin's annotations, outside the planner
+        obj = twin.object(v["poi"])
+        p, d = np.array(v["position"]), np.array(v["direction"])
+        assert relation_holds(p[None], Box.of(obj), v["relation"])[0], v
+        c = obj.center - p
+        assert np.degrees(np.arccos(c @ d / np.linalg.norm(c))) <= 25.0, v
+
+
+def test_ground_truth_segmenter_on_an_unannotated_scan_is_one_line(tmp_path):
+    _, glb = _unannotated_copy("lab", tmp_path)
+    r = run("plan", "--scene", str(glb), "--request", "look at the door", "--vlm", "openai:gpt-4o",
+            "--base-url", "http://127.0.0.1:9/v1", "--segmenter", "ground-truth", "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.count("\n") == 1 and "ground-truth segmenter needs annotated objects" in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_real_judge_without_a_segmenter_names_the_choices(tmp_path):
+    glb, task, cfg = write_yard(tmp_path)
+    env = {**__import__("os").environ, "HF_HUB_CACHE": str(tmp_path / "hub")}
+    r = run("plan", "--scene", str(glb), "--task", str(task), "--vlm", "openai:gpt-4o", "--base-url",
+            "http://127.0.0.1:9/v1", "--out", str(tmp_path / "o"), env=env)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert all(s in r.stderr for s in ("groundedsam:DINO_DIR,SAM_DIR", "vlm-box", "ground-truth"))

@@ -23,17 +23,16 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "vlmplan"
 
-# Import cycles that other layout branches are removing, each as the set of modules of its strongly
-# connected component (the route modules hold none on this branch).
-# Removed when the vlm and route layout branches merge.
-KNOWN_CYCLES: tuple[frozenset[str], ...] = (
-    frozenset({"vlmplan.vlm.base", "vlmplan.vlm.parse", "vlmplan.vlm.prompts"}),
-)
+# Import cycles tolerated for now, each as the set of modules of its strongly connected component
+# (none: keep it that way).
+KNOWN_CYCLES: tuple[frozenset[str], ...] = ()
 
 # Layers on top of the core: the core (every other module) never imports them.
-APPLICATION = ("vlmplan.cli", "vlmplan.pipeline", "vlmplan.viz", "vlmplan.experiments", "vlmplan.eval",
-               "vlmplan.sft")
-FORBIDDEN_FOR_CORE = ("vlmplan.cli", "vlmplan.pipeline", "vlmplan.viz", "vlmplan.experiments")
+# (the pipeline layer is plan() with its config and result types: pipeline, plan_config, plan_result)
+APPLICATION = ("vlmplan.cli", "vlmplan.pipeline", "vlmplan.plan_config", "vlmplan.plan_result", "vlmplan.viz",
+               "vlmplan.experiments", "vlmplan.eval", "vlmplan.sft")
+FORBIDDEN_FOR_CORE = ("vlmplan.cli", "vlmplan.pipeline", "vlmplan.plan_config", "vlmplan.plan_result", "vlmplan.viz",
+                      "vlmplan.experiments")
 HEAVY = ("torch", "transformers", "openai", "jax", "ray")
 
 

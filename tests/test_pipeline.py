@@ -121,7 +121,7 @@ def test_user_mistakes_are_clear(files):
 
 
 def test_home_start_and_end(files):
-    from vlmplan.pipeline import _position
+    from vlmplan.plan_config import resolve_position as _position
 
     glb, _, _ = files
     scene = vp.load_scene(glb)  # the yard has no home
@@ -131,8 +131,14 @@ def test_home_start_and_end(files):
         _position(scene, "garage", "end")
     lab = vp.load_scene("lab")
     np.testing.assert_allclose(_position(lab, "home", "start"), lab.home)
-    assert _position(lab, (1.0, 2.0, 3.0), "start") == (1.0, 2.0, 3.0)
+    np.testing.assert_allclose(_position(lab, (1.0, 2.0, 3.0), "start"), (1.0, 2.0, 3.0))
     assert vp.PlanConfig.from_dict({"start": "home", "end": [1, 2, 3]}).end == (1, 2, 3)
+    # the default, "auto": home when the scene has one, else a free start / end
+    assert vp.PlanConfig().start == vp.PlanConfig().end == "auto"
+    np.testing.assert_allclose(_position(lab, "auto", "start"), lab.home)
+    assert _position(scene, "auto", "end") is None and _position(lab, None, "end") is None
+    with pytest.raises(ConfigError, match="x, y, z"):
+        _position(lab, (1.0, np.nan, 3.0), "start")
 
 
 def test_camera_yaw_rate_within_vehicle_limit(result):
@@ -141,25 +147,22 @@ def test_camera_yaw_rate_within_vehicle_limit(result):
 
 
 def test_yaw_rate_scale_slows_the_flight_enough(result):
-    from vlmplan.orient import max_yaw_rate
-    from vlmplan.orient import blend_directions
-    from vlmplan.pipeline import yaw_rate_scale
+    from vlmplan.orient import CameraSchedule, max_yaw_rate, yaw_rate_scale
 
     plan, _ = result
-    traj = plan.trajectory
-    key_t = np.array([plan.visit_times[p.name] for p in plan.task.pois])
-    key_d = plan.visit_directions
+    traj, sched = plan.trajectory, plan.camera
     t = np.linspace(0, traj.duration, 1500)
-    peak = max_yaw_rate(blend_directions(traj, key_t, key_d, t), t)
+    peak = max_yaw_rate(sched.directions(traj, t), t)
     if peak < 1.0:
         pytest.skip("the camera barely turns on this plan")
     limit = peak / 3.0
-    s = yaw_rate_scale(traj, key_t, key_d, limit)
+    s = yaw_rate_scale(traj, sched, limit)
     assert s > 2.9
-    slow = traj.time_scaled(s)
+    slow, slow_sched = traj.time_scaled(s), sched.scaled(s)
     ts = np.linspace(0, slow.duration, 1500)
-    assert max_yaw_rate(blend_directions(slow, key_t * s, key_d, ts, window=5.0 * s), ts) <= limit * 1.01
-    assert yaw_rate_scale(traj, key_t, key_d, 10 * peak) == 1.0
+    assert max_yaw_rate(slow_sched.directions(slow, ts), ts) <= limit * 1.01
+    assert yaw_rate_scale(traj, sched, 10 * peak) == 1.0
+    assert isinstance(sched, CameraSchedule)
 
 
 def test_one_viewpoint_plan_is_a_hover(files, tmp_path):
@@ -174,7 +177,7 @@ def test_one_viewpoint_plan_is_a_hover(files, tmp_path):
     assert m["distance_m"] == 0.0 and m["steps"] == 0 and m["steps_roadmap"] == 0
     assert m["kappa"] == 0.0 and m["jerk"] == 0.0 and 0.0 < m["duration_s"] < np.inf
     assert m["certified"] and m["min_clearance_m"] >= plan.roadmap.margin - 1e-6
-    assert m["poi_coverage"] == 1.0 and m["relation_satisfaction"] == 1.0 and m["max_yaw_rate_deg_s"] == 0.0
+    assert m["poi_coverage"] == 1.0 and m["relation_satisfaction"] == 1.0 and m["max_yaw_rate_deg_s"] < 1e-6
     n = len(plan.sample_t)
     np.testing.assert_allclose(plan.trajectory.position(plan.sample_t), np.repeat(plan.route.positions, n, axis=0),
                                rtol=0, atol=1e-9)

@@ -6,9 +6,12 @@ A user mistake prints one line on stderr and exits with status 2; it never shows
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 from .errors import VlmplanError
 
@@ -34,6 +37,12 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--adapter", help="LoRA adapter directory for hf: backends")
     pl.add_argument("--vlm-opt", action="append", default=[], metavar="KEY=VALUE",
                     help="backend option, repeatable (e.g. dtype=bfloat16, concurrency=4, max_pixels=401408)")
+    pl.add_argument("--segmenter", help="segmenter spec: ground-truth (annotated scenes), groundedsam[:DINO_DIR,SAM_DIR], "
+                    "vlm-box (default: ground-truth for oracle/sim judges, groundedsam for real ones)")
+    pl.add_argument("--on-parse-failure", choices=("no", "raise"), default=None,
+                    help="a judge reply that never parses: count it as 'no' and go on (default) or stop")
+    pl.add_argument("--one-viewpoint-per-poi", action="store_true",
+                    help="give every POI its own viewpoint (by default a waypoint may serve several and the flight turns there)")
     pl.add_argument("--no-cache", action="store_true", help="do not cache VLM replies on disk")
     pl.add_argument("--out", default="out/plan", help="output directory (default out/plan)")
     pl.add_argument("--seed", type=int, default=0)
@@ -69,19 +78,31 @@ def main(argv: list[str] | None = None) -> int:
 def _summary(plan, out: Path, seconds: float) -> str:
     from .viz.figures import format_metrics
 
-    lines = [f"scene {plan.scene.name} ({plan.scene.n_faces:,} triangles); judge {plan.vlm.spec}",
-             f"request: {plan.request or '(task file)'}", f"task: {plan.task.describe()}",
+    lines = [f"scene {plan.scene.name} ({plan.scene.n_faces:,} triangles); judge {plan.vlm.spec}; "
+             f"segmenter {plan.segmenter}",
+             f"request: {plan.request or '(task file)'}", f"task: {plan.task.describe()}", _ends(plan),
              "", format_metrics(plan.metrics), "",
              f"wrote {out}/plan.json, scene.html, plan.png, profiles.png, judge_heatmap.png, keyframes/ "
              f"in {seconds:.1f} s"]
     if plan.vlm.spec in ("oracle",) or plan.vlm.spec.startswith("sim:"):
         lines.append(f"note: answers came from the {plan.vlm.spec} judge (ground truth"
                      f"{' + simulated errors' if plan.vlm.spec.startswith('sim:') else ''}), not from a real VLM")
+    for w in plan.warnings:
+        lines.append(f"warning: {w}")
     unparsed = plan.metrics.get("vlm", {}).get("unparsed_answers", 0)
     if unparsed:
         lines.append(f"warning: {unparsed} answer(s) came from judge replies that never parsed and were taken "
                      "as 'no' (plan.json vlm.unparsed_answers; on_parse_failure='raise' stops instead)")
     return "\n".join(lines)
+
+
+def _ends(plan) -> str:
+    def one(p, what):
+        if p is None:
+            return f"free {what}"
+        home = plan.scene.home is not None and np.allclose(p, plan.scene.home)
+        return f"{what} at {'the scene home ' if home else ''}({', '.join(f'{x:g}' for x in np.round(p, 2))})"
+    return f"flight: {one(plan.start, 'take-off')}, {one(plan.end, 'landing')}"
 
 
 def _demo(args) -> int:
@@ -92,8 +113,7 @@ def _demo(args) -> int:
     scene = load_scene(args.scene)
     if not scene.requests:
         raise VlmplanError(f"scene {scene.name!r} has no example request")
-    config = PlanConfig(start="home", end="home") if scene.home is not None else PlanConfig()
-    p = plan(scene, request=scene.requests[0], vlm="oracle", config=config, seed=args.seed)
+    p = plan(scene, request=scene.requests[0], vlm="oracle", config=PlanConfig(), seed=args.seed)
     out = Path(args.out)
     p.save(out)
     print(_summary(p, out, time.perf_counter() - t0))
@@ -121,6 +141,12 @@ def _plan(args) -> int:
         opts["adapter"] = args.adapter
     if args.vlm.startswith("sim:"):
         opts["seed"] = args.seed
+    if args.on_parse_failure:
+        if args.vlm.partition(":")[0] not in ("openai", "hf", "replay"):
+            raise VlmplanError("--on-parse-failure is for judges that reply in text (openai:, hf:, replay:)")
+        opts["on_parse_failure"] = args.on_parse_failure
+    if args.one_viewpoint_per_poi:
+        config = dataclasses.replace(config, one_viewpoint_per_poi=True)
     for kv in args.vlm_opt:
         key, sep, value = kv.partition("=")
         if not sep or not key:
@@ -128,7 +154,7 @@ def _plan(args) -> int:
         opts[key.strip()] = _literal(value.strip())
     vlm = make_vlm(args.vlm, cache=False if args.no_cache else None, **opts)
     task = load_task(args.task) if args.task else None
-    p = plan(scene, request=args.request, task=task, vlm=vlm, config=config, seed=args.seed)
+    p = plan(scene, request=args.request, task=task, vlm=vlm, config=config, seed=args.seed, segmenter=args.segmenter)
     out = Path(args.out)
     p.save(out)
     print(_summary(p, out, time.perf_counter() - t0))

@@ -51,7 +51,7 @@ from .trajectory import Trajectory, bernstein
 
 __all__ = ["poi_directions", "blend_directions", "travel_directions", "spherical_mean", "bump",
            "yaw_pitch", "yaw_rate", "max_yaw_rate", "CameraConfig", "CameraSchedule", "turn_time", "dwell_times",
-           "camera_schedule", "yaw_rate_scale"]
+           "camera_schedule", "yaw_rate_scale", "camera_targets"]
 
 
 def _normalise(v: np.ndarray, what: str = "direction") -> np.ndarray:
@@ -324,3 +324,27 @@ def yaw_rate_scale(trajectory: Trajectory, schedule: CameraSchedule, yaw_rate_ma
     t = np.linspace(0.0, trajectory.duration, n)
     peak = max_yaw_rate(schedule.directions(trajectory, t), t)
     return max(1.0, 1.02 * peak / yaw_rate_max_deg_s)
+
+
+def camera_targets(positions: np.ndarray, pois: tuple[tuple[int, ...], ...], poi_targets: dict,
+                   visits, view_dirs: np.ndarray) -> tuple[dict[int, np.ndarray], list[str]]:
+    """The point the camera looks at for each POI, and a warning per POI without one.
+
+    A POI's target is the 3-D mean of its segmentation mask (re-confirmed by smoothing where its
+    waypoint moved: ``poi_targets``, else its candidate's). Never an annotated box. A POI whose
+    segmenter gave no 3-D point is aimed along the axis of the view the judge and segmenter
+    picked (``view_dirs[candidate.view]``, 10 m out), with a warning.
+    """
+    by_poi = {c.poi_index: c for c in visits}
+    where = {i: w for w, serves in enumerate(pois) for i in serves}
+    out, warnings = {}, []
+    for i, c in by_poi.items():
+        t = poi_targets.get(i, c.target)
+        if t is None:
+            t = c.target
+        if t is None:
+            t = np.asarray(positions[where[i]], float) + 10.0 * np.asarray(view_dirs[c.view], float)
+            warnings.append(f"{c.poi}: the segmenter gave no 3-D point; the camera aims along the centre of the "
+                            f"view the judge picked ({['+X', '-X', '+Y', '-Y', '+Z', '-Z'][c.view]})")
+        out[i] = np.asarray(t, float)
+    return out, warnings

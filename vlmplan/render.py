@@ -18,7 +18,7 @@ from .geometry import collider
 from .scene import Scene
 
 VIEW_NAMES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
-_VIEW_DIRS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+VIEW_DIRS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
 _VIEW_UPS = np.array([[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 1, 0], [0, 1, 0]], float)
 _LIGHT = np.array([0.35, 0.25, 0.9]) / np.linalg.norm([0.35, 0.25, 0.9])
 
@@ -258,7 +258,7 @@ def ground_colour(scene: Scene) -> np.ndarray:
 def six_views(scene: Scene, position, size: int = 512) -> list[View]:
     """The six axis-aligned 90-degree views from ``position`` (3,), order +X, -X, +Y, -Y, +Z, -Z."""
     p = np.asarray(position, float)
-    cams = [Camera.from_direction(p, fwd, up, 90.0, size, size) for fwd, up in zip(_VIEW_DIRS, _VIEW_UPS)]
+    cams = [Camera.from_direction(p, fwd, up, 90.0, size, size) for fwd, up in zip(VIEW_DIRS, _VIEW_UPS)]
     # one embree call per view: batching all six makes arrays too big for the caches (measured slower)
     return [render_many(scene, [c], [n])[0] for c, n in zip(cams, VIEW_NAMES)]
 

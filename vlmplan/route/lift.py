@@ -70,12 +70,14 @@ def _attach(scene, roadmap: Roadmap, position, what: str) -> int:
 
 
 def build_route(scene, roadmap: Roadmap, perception: Perception, start=None, end=None, method: str = "auto",
-                time_limit_s: float | None = None, seed: int = 0) -> Route:
+                time_limit_s: float | None = None, seed: int = 0, distinct_viewpoints: bool = False) -> Route:
     """Solve the visiting order and expand it into a roadmap path.
 
     start / end: optional (3,) positions (take-off, landing); each is attached to its nearest
     reachable roadmap node. With both free and one node serving every POI, the route is that one
-    waypoint (0 steps, length 0): Stage III then hovers there.
+    waypoint (0 steps, length 0): Stage III then hovers there. distinct_viewpoints: no two POIs
+    visited one after the other from the same node (a clone pair is unreachable), so each POI
+    gets a viewpoint of its own unless the route comes back to a node later.
     """
     entries = [c for cs in perception.candidates for c in cs]
     clusters, k = [], 0
@@ -102,6 +104,11 @@ def build_route(scene, roadmap: Roadmap, perception: Perception, start=None, end
     dist = d_nodes[inv][:, all_nodes]
     if not np.isfinite(dist).all():
         raise InfeasibleRoute("some candidates are not connected on the roadmap")
+    if distinct_viewpoints:
+        en = np.array(entry_nodes, int)
+        cl = np.repeat(np.arange(len(clusters)), [len(c) for c in clusters])
+        same = (en[:, None] == en[None, :]) & (cl[:, None] != cl[None, :])
+        dist[:len(en), :len(en)][same] = np.inf
     sol = solve_gtsp(dist, clusters, order=perception.task.order, start=start_i, end=end_i, method=method,
                      time_limit_s=time_limit_s, seed=seed, names=names)
     # expand entries into roadmap paths

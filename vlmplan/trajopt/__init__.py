@@ -53,7 +53,9 @@
    distance where that is not enough, giving ``min_clearance``. If no certified curve exists, a
    :class:`~vlmplan.errors.TrajectoryError` is raised; a colliding curve is never returned.
 
-A single distinct waypoint (one viewpoint serves every POI) is a hover: one piece with every control
+:func:`optimize_with_dwells` (``_dwell``) stops at chosen waypoints: it optimises the legs between
+them rest to rest and joins them by constant hover pieces (a waypoint that serves several POIs, where
+the camera turns from one to the next). A single distinct waypoint (one viewpoint serves every POI) is a hover: one piece with every control
 point there, lasting ``hover_s`` seconds, certified and checked like any other; nothing is optimised.
 
 Layout: ``_types`` (config, result), ``_initial`` (step 1), ``_certificate`` (steps 2 and 5),
@@ -67,6 +69,7 @@ numpy in and out; JAX is private, jitted, and imported on first use.
 from __future__ import annotations
 
 from ._certificate import Certificate, balls_free, certify, final_check
+from ._dwell import concatenate, hover_piece, optimize_with_dwells
 from ._initial import min_snap_through, segment_durations
 from ._problem import build_problem
 from ._problem_types import TrajoptProblem
@@ -74,4 +77,5 @@ from ._solve import optimize_trajectory
 from ._types import Initial, TrajoptConfig, TrajoptResult
 
 __all__ = ["TrajoptConfig", "TrajoptResult", "TrajoptProblem", "Certificate", "build_problem", "certify",
-           "balls_free", "final_check", "min_snap_through", "optimize_trajectory", "segment_durations"]
+           "balls_free", "final_check", "min_snap_through", "optimize_trajectory", "segment_durations", "optimize_with_dwells", "hover_piece",
+           "concatenate"]

@@ -94,4 +94,5 @@ def optimize_with_dwells(collider, waypoints: np.ndarray, is_poi: np.ndarray, dw
         backtracks=sum(r.backtracks for r in legs), evaluations=sum(r.evaluations for r in legs),
         cost_terms={f"leg{i}": r.cost_terms for i, r in enumerate(legs)},
         notes=tuple(x for r in legs for x in r.notes) + (f"hovers at {int(np.sum(dwell > 0))} waypoint(s)",),
+        dwell_s=dwell,
     )

@@ -132,4 +132,6 @@ class TrajoptResult:
     cost_terms: dict
     """Unweighted terms (snap, collision, waypoint, control) at the initial and the final curve."""
     notes: tuple[str, ...] = ()
+    dwell_s: np.ndarray | None = None
+    """(n,) seconds hovered at each input waypoint (``optimize_with_dwells``), or None: no stops."""
     """Anything worth knowing (stops, fallbacks)."""

@@ -7,6 +7,7 @@ failure is never read as a 'yes'.
 from __future__ import annotations
 
 import json
+import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -127,9 +128,9 @@ def parse_judge_reply(text: str, pois: Sequence[POI]) -> list[Judgement]:
             relation_ok = True
         else:
             relation_ok = to_bool(it[rel_key], f"'relation_ok' for {p.name!r}", text)
-        best = it.get("best_view")
-        out.append(Judgement(p.name, visible, relation_ok, str(it.get("reason", ""))[:500], text,
-                             _view_index(best)))
+        best = _view_index(it.get("best_view"))
+        box = parse_box(it.get("box")) if best is not None else None
+        out.append(Judgement(p.name, visible, relation_ok, str(it.get("reason", ""))[:500], text, best, box))
     return out
 
 
@@ -147,6 +148,28 @@ class JudgeReplyParser:
         """One 'no' per POI (not visible, relation not satisfied), naming the parser's complaint."""
         reason = f"unparseable reply: {getattr(error, 'message', str(error))}"
         return [Judgement(p.name, False, False, reason, error.raw) for p in self.pois]
+
+
+def parse_box(value) -> tuple[float, float, float, float] | None:
+    """(x0, y0, x1, y1) fractions from a judge's box, or None for anything that is not four finite
+    numbers in [0, 1] spanning a non-empty box (a bad box is no box, not a failed reply). Boxes in
+    0-1000 units (Qwen2.5-VL's habit) are scaled to fractions."""
+    if not isinstance(value, (list, tuple)) or len(value) != 4:
+        return None
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        return None
+    b = [float(v) for v in value]
+    if not all(math.isfinite(v) for v in b):
+        return None
+    if max(b) > 1.0 and max(b) <= 1000.0 and min(b) >= 0.0:
+        b = [v / 1000.0 for v in b]
+    if min(b) < 0.0 or max(b) > 1.0:
+        return None
+    x0, x1 = sorted((b[0], b[2]))
+    y0, y1 = sorted((b[1], b[3]))
+    if x1 - x0 <= 0 or y1 - y0 <= 0:
+        return None
+    return (x0, y0, x1, y1)
 
 
 def _view_index(best) -> int | None:

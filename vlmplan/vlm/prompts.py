@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..relations import CLOSE_ENOUGH_TEXT, RELATION_NAMES, RELATION_TEXT
 from ..task import POI, RELATIONS
 from .parse import JudgeReplyParser
 from .types import JudgeMode, JudgeQuery, Prompt
@@ -40,12 +41,11 @@ JUDGE_SYSTEM = (
     "same point in six directions, labelled +X, -X, +Y, -Y (horizontal, looking along the world "
     "axes), +Z (looking up) and -Z (looking straight down). For each point of interest (POI) "
     "decide: (1) visible: is the POI clearly visible and recognisable in at least one photo? "
-    "(2) relation_ok: does the drone's position satisfy the asked relation? 'over' = the drone is "
-    "above the POI (it appears in the -Z photo, seen from above); 'inside' = the drone is within "
-    "the POI (e.g. the POI's walls or stands surround it in the horizontal photos); 'in_front' = "
-    "the drone faces the POI's front side (its door, face or printed side is seen head-on); "
-    "'around' = the drone is outside the POI but close enough to inspect it; 'arbitrary' = any "
-    "position, only visibility counts. Think briefly, then answer with JSON only."
+    "(2) relation_ok: does the drone's position satisfy the asked relation? The relations: "
+    + "; ".join(f"'{r}' = {RELATION_TEXT[r]}" for r in RELATION_NAMES) + ". " + CLOSE_ENOUGH_TEXT + " "
+    "(3) for a visible POI, best_view: the photo that shows it best, and box: where it is in that photo, "
+    "as [x0, y0, x1, y1] fractions of the photo's width and height (0 to 1, from the top-left corner). "
+    "Think briefly, then answer with JSON only."
 )
 
 JUDGE_EXAMPLES = [
@@ -82,7 +82,7 @@ def judge_prompt(pois: Sequence[POI], image: np.ndarray, request: str | None = N
     asked = [{"name": p.name, "relation": p.relation} for p in pois]
     req = f"The user's request: {json.dumps(request)}\n" if request else ""
     schema = ('{"pois": [{"name": "<as asked>", "visible": true|false, "relation_ok": true|false, '
-              '"best_view": "+X|-X|+Y|-Y|+Z|-Z", "reason": "<short>"}]}')
+              '"best_view": "+X|-X|+Y|-Y|+Z|-Z", "box": [x0, y0, x1, y1], "reason": "<short>"}]}')
     user = (f"{_examples_text()}\n\n{req}POIs to judge from this point: {json.dumps(asked)}\n"
             f"Answer with JSON only, one entry per POI: {schema}")
     return Prompt(JUDGE_SYSTEM, user, (image,), kind="judge")

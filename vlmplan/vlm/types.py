@@ -43,6 +43,9 @@ class Judgement:
     """The raw reply text (or a description for ground-truth judges)."""
     best_view: int | None = None
     """Index of the view that shows the POI best, if the judge says."""
+    box: tuple[float, float, float, float] | None = None
+    """Where the POI is in ``best_view``: (x0, y0, x1, y1) as fractions of that view's width and
+    height from its top-left corner, if the judge says (read by the vlm-box segmenter)."""
 
     @property
     def yes(self) -> bool:

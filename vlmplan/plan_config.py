@@ -1,0 +1,155 @@
+"""PlanConfig: every stage's configuration, the ablation switches of paper Table II, config files."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError
+from .fileio import read_mapping_file
+from .orient import CameraConfig
+from .perceive import PerceiveConfig
+from .prm import RoadmapConfig
+from .scene import Scene
+from .smooth import SmoothConfig
+from .trajopt import TrajoptConfig
+from .vehicles import Vehicle, get_vehicle
+
+ABLATIONS = ("full", "no_smoothing", "no_simplify_no_smoothing", "low_resolution", "paper_mode")
+
+
+@dataclass(frozen=True)
+class PlanConfig:
+    """Every stage's configuration, plus the ablation switches of paper Table II."""
+
+    roadmap: RoadmapConfig = field(default_factory=RoadmapConfig)
+    """Sampling, spacing, connection."""
+    perceive: PerceiveConfig = field(default_factory=PerceiveConfig)
+    """Rendering size and judging mode."""
+    smooth: SmoothConfig = field(default_factory=SmoothConfig)
+    """Simplification and VLM-guided smoothing switches."""
+    trajopt: TrajoptConfig = field(default_factory=TrajoptConfig)
+    """Stage III."""
+    refine_rounds: int = 3
+    """Rounds of judge-guided roadmap refinement for POIs without a candidate (0 = the paper's
+    single pass)."""
+    route_method: str = "auto"
+    """Routing solver: auto (fastest exact), dp, dfj, mtz, greedy, random."""
+    vehicle: str = "auto"
+    """Vehicle preset (tello, quadrotor, rov) or auto: rov under water, tello indoors (scene
+    diagonal < 25 m), quadrotor otherwise."""
+    start: tuple[float, float, float] | str | None = "auto"
+    """Take-off position (metres), "home" (the scene's home position), "auto" (home when the
+    scene has one, else free) or None for a free start."""
+    end: tuple[float, float, float] | str | None = "auto"
+    """Landing position (metres), "home", "auto" (home when the scene has one) or None for a free end."""
+    one_viewpoint_per_poi: bool = False
+    """Give every POI its own viewpoint (no two POIs served from one waypoint); by default a
+    waypoint may serve several POIs and the flight stops there and turns to each."""
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    """How the camera holds and turns at the POIs (vlmplan.orient)."""
+    clip_model: str | None = None
+    """Local CLIP model dir (e.g. openai/clip-vit-base-patch32 saved with save_pretrained) for
+    the CLIP-score metric; None = not computed (no weights ship with vlmplan)."""
+    trajectory_samples: int = 400
+    """Dense samples written to plan.json."""
+    keyframe_size: tuple[int, int] = (512, 384)
+    """Pixels (width, height) of the keyframe rendered at each POI visit."""
+    keyframe_fov_deg: float = 50.0
+    """Vertical field of view of the inspection camera at the keyframes, degrees."""
+
+    def ablation(self, name: str) -> PlanConfig:
+        """This config with one ablation of paper Table II applied."""
+        if name == "full":
+            return self
+        if name == "no_smoothing":
+            return dataclasses.replace(self, smooth=dataclasses.replace(self.smooth, smooth=False))
+        if name == "no_simplify_no_smoothing":
+            return dataclasses.replace(self, smooth=dataclasses.replace(self.smooth, smooth=False, simplify=False))
+        if name == "low_resolution":
+            return dataclasses.replace(self, perceive=dataclasses.replace(
+                self.perceive, render_size=max(32, self.perceive.render_size // 2)))
+        if name == "paper_mode":
+            return dataclasses.replace(self, perceive=dataclasses.replace(self.perceive, mode="per_poi"))
+        raise ConfigError(f"unknown ablation {name!r}; valid: {', '.join(ABLATIONS)}")
+
+    def to_dict(self) -> dict:
+        return jsonable(dataclasses.asdict(self))
+
+    @staticmethod
+    def from_dict(data: dict) -> PlanConfig:
+        """A config from nested dicts, e.g. {"roadmap": {"n_samples": 400}, "vehicle": "tello"}."""
+        return _from_dict(PlanConfig, data, "config")
+
+
+def _from_dict(cls, data: dict, where: str):
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where} must be a mapping")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = set(data) - set(fields)
+    if unknown:
+        raise ConfigError(f"unknown key(s) {sorted(unknown)} in {where}; valid: {', '.join(fields)}")
+    kw = {}
+    defaults = cls()
+    for k, v in data.items():
+        cur = getattr(defaults, k)
+        if dataclasses.is_dataclass(cur):
+            kw[k] = _from_dict(type(cur), v, f"{where}.{k}")
+        elif isinstance(v, list):  # JSON / YAML lists become tuples (configs are frozen and hashable)
+            kw[k] = tuple(v)
+        else:
+            kw[k] = v
+    try:
+        return cls(**kw)
+    except TypeError as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def load_config(path: str | Path) -> PlanConfig:
+    """A PlanConfig from a JSON or YAML file."""
+    data = read_mapping_file(path, ConfigError, "config") or {}
+    return PlanConfig.from_dict(data)
+
+
+def jsonable(x):
+    """x with numpy arrays and scalars turned into JSON-ready lists and numbers."""
+    if isinstance(x, dict):
+        return {k: jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return x.item()
+    return x
+
+
+def choose_vehicle(scene: Scene, name: str) -> Vehicle:
+    """The vehicle preset ``name``, or for "auto": rov under water, tello indoors, quadrotor otherwise."""
+    if name != "auto":
+        return get_vehicle(name)
+    if scene.medium == "water":
+        return get_vehicle("rov")
+    return get_vehicle("tello" if scene.diagonal < 25.0 else "quadrotor")
+
+
+def resolve_position(scene: Scene, value, what: str):
+    """A start/end position (3,) metres or None (free): from None, (x, y, z), "home" (the scene's
+    home) or "auto" (home when the scene has one, else free)."""
+    if value is None:
+        return None
+    if not isinstance(value, str):
+        p = np.asarray(value, float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ConfigError(f"{what} must be [x, y, z] (metres), 'home', 'auto' or null, not {value!r}")
+        return p
+    if value == "auto":
+        return None if scene.home is None else np.asarray(scene.home, float)
+    if value != "home":
+        raise ConfigError(f"{what} must be [x, y, z], 'home', 'auto' or null, not {value!r}")
+    if scene.home is None:
+        raise ConfigError(f"scene {scene.name!r} has no home position (sidecar key 'home'); give {what} as [x, y, z]")
+    return scene.home
