@@ -118,3 +118,73 @@ def test_yaw_pitch_hand_cases():
     assert np.allclose(pitch, [0, 0, 0, 0, -90, -45, np.degrees(np.arctan(1 / np.sqrt(2))), 0])
     t = np.array([0.0, 1.0, 2.0])
     assert np.allclose(yaw_rate(d[[2, 7, 3]], t), [0.0, 90.0])  # 180 -> 180 -> -90 (= 270, unwrapped)
+
+
+# ---- the camera schedule: stops and turns at a shared waypoint ---------------------------------
+
+def _stop_flight(hold_targets, arrive=4.0):
+    """A flight (0,0,0) -> (10,0,0) with a stop at (5,0,0) serving POIs 0..k-1, then on."""
+    from vlmplan.orient import CameraConfig, camera_schedule, dwell_times
+    from vlmplan.trajopt import concatenate, hover_piece
+    from vlmplan.trajectory import Trajectory
+
+    cfg = CameraConfig(hold_s=2.0)
+    positions = np.array([[0.0, 0, 0], [5.0, 0, 0], [10.0, 0, 0]])
+    k = len(hold_targets)
+    pois = ((), tuple(range(k)), ())
+    targets = {i: np.asarray(t, float) for i, t in enumerate(hold_targets)}
+    dwell = dwell_times(positions, pois, targets, 90.0, cfg)
+
+    def leg(a, b):  # a straight rest-to-rest leg (smoothstep in time) as one degree-7 piece
+        u = np.linspace(0, 1, 8)
+        s = np.where(u < 0.5, 0.0, 1.0)  # control points clustered at the ends: rest at both ends
+        s[3:5] = 0.5
+        return Trajectory((a + np.outer(s, b - a))[None], np.array([arrive]))
+
+    traj = concatenate([leg(positions[0], positions[1]), hover_piece(positions[1], dwell[1], 7),
+                        leg(positions[1], positions[2])])
+    times = np.array([0.0, arrive, arrive + dwell[1] + arrive])
+    return traj, camera_schedule(times, positions, pois, targets, dwell, k, 90.0, cfg), dwell, positions, targets
+
+
+def test_a_shared_waypoint_holds_each_poi_at_its_visit():
+    traj, sched, dwell, positions, targets = _stop_flight([(5, 10, 0), (5, -10, 0), (15, 0, 5)])
+    assert dwell[0] == dwell[2] == 0 and dwell[1] > 3 * 2.0  # three holds and two turns
+    d = sched.directions(traj, sched.visit_times)
+    for i, t in targets.items():
+        want = (t - positions[1]) / np.linalg.norm(t - positions[1])
+        np.testing.assert_allclose(d[i], want, atol=1e-9)
+        np.testing.assert_allclose(traj.position(sched.visit_times[i:i + 1])[0], positions[1], atol=1e-9)
+    assert np.all(np.diff(sched.visit_times) > 2.0)  # in route order, each after the previous hold and turn
+
+
+def test_turns_between_held_pois_respect_the_yaw_rate():
+    from vlmplan.orient import max_yaw_rate
+
+    traj, sched, *_ = _stop_flight([(5, 10, 0), (5, -10, 0)])  # a 180-degree turn
+    t = np.linspace(sched.visit_times[0], sched.visit_times[1], 4000)
+    assert max_yaw_rate(sched.directions(traj, t), t) <= 90.0 * 1.001
+
+
+def test_turn_time_grows_with_the_angle_and_has_a_floor():
+    from vlmplan.orient import CameraConfig, turn_time
+
+    x, y = np.array([1.0, 0, 0]), np.array([0.0, 1, 0])
+    assert turn_time(x, x, 90.0) == CameraConfig().min_turn_s
+    assert turn_time(x, -x, 90.0) == pytest.approx(2 * turn_time(x, y, 90.0))
+    assert turn_time(x, y, 30.0) == pytest.approx(3 * turn_time(x, y, 90.0))
+
+
+def test_camera_targets_come_from_masks_with_a_warning_otherwise():
+    from types import SimpleNamespace
+
+    from vlmplan.orient import camera_targets
+    from vlmplan.render import VIEW_DIRS
+
+    visits = [SimpleNamespace(poi_index=0, poi="flag", target=np.array([1.0, 2.0, 3.0]), view=0),
+              SimpleNamespace(poi_index=1, poi="door", target=None, view=5)]
+    positions = np.array([[0.0, 0, 10]])
+    got, warnings = camera_targets(positions, ((0, 1),), {0: np.array([4.0, 5.0, 6.0])}, visits, VIEW_DIRS)
+    np.testing.assert_allclose(got[0], [4, 5, 6])        # smoothing's re-confirmed target wins
+    np.testing.assert_allclose(got[1], [0, 0, 0])        # no mask point: along the judged view (-Z), 10 m out
+    assert len(warnings) == 1 and "door" in warnings[0] and "-Z" in warnings[0]

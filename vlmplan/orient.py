@@ -299,7 +299,10 @@ def camera_schedule(waypoint_times: np.ndarray, positions: np.ndarray, pois: tup
         t_w = float(waypoint_times[w])
         if dwell_s[w] > 0:
             dirs, spans, _ = _hold_plan(positions[w], [targets[i] for i in serves], yaw_rate_max_deg_s, cfg)
-            for i, d, (a, b) in zip(serves, dirs, spans):
+            for k, (i, d, (a, b)) in enumerate(zip(serves, dirs, spans)):
+                if k and np.dot(dirs[k - 1], d) < -0.5:  # a turn over 120 degrees: through a middle key
+                    kt.append(t_w + 0.5 * (spans[k - 1][1] + a))
+                    kd.append(_middle_direction(dirs[k - 1], d))
                 kt += [t_w + a, t_w + b]
                 kd += [d, d]
                 vt[i], vd[i] = t_w + 0.5 * (a + b), d
@@ -312,6 +315,15 @@ def camera_schedule(waypoint_times: np.ndarray, positions: np.ndarray, pois: tup
     if np.isnan(vt).any():
         raise TrajectoryError(f"POI(s) {np.flatnonzero(np.isnan(vt)).tolist()} are served by no waypoint")
     return CameraSchedule(np.array(kt, float), np.array(kd, float).reshape(-1, 3), vt, vd, cfg.window_s)
+
+
+def _middle_direction(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The direction half way from a to b, turning about the vertical by the shorter yaw (well
+    defined also for opposite directions, where the spherical mean is not)."""
+    (ya, pa), (yb, pb) = yaw_pitch(a[None]), yaw_pitch(b[None])
+    dyaw = (float(yb[0] - ya[0]) + 180.0) % 360.0 - 180.0
+    yaw, pitch = np.radians(float(ya[0]) + 0.5 * dyaw), np.radians(0.5 * float(pa[0] + pb[0]))
+    return np.array([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
 
 
 def yaw_rate_scale(trajectory: Trajectory, schedule: CameraSchedule, yaw_rate_max_deg_s: float, n: int = 1500) -> float:
