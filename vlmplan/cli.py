@@ -59,7 +59,11 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--origin", help="lat,lon,alt of the local frame origin (qgc)")
 
     b = sub.add_parser("bench", help="benchmarks, printed as figures and ratios")
-    b.add_argument("what", nargs="?", default="all", help="route, trajopt, render or all")
+    b.add_argument("what", nargs="?", default="all", help="route, trajopt, render, all, or builtins (every built-in "
+                   "request planned with the oracle and graded per POI)")
+    b.add_argument("--scene", action="append", default=None, help="builtins: only these scenes (repeatable)")
+    b.add_argument("--samples", type=int, default=None, help="builtins: roadmap samples (default 800)")
+    b.add_argument("--out", default=None, help="builtins: also write the table as CSV here")
     return p
 
 
@@ -209,9 +213,24 @@ def _export(args) -> int:
 def _bench(args) -> int:
     from .experiments import bench
 
-    valid = ("route", "trajopt", "render", "all")
+    valid = ("route", "trajopt", "render", "all", "builtins")
     if args.what not in valid:
         raise VlmplanError(f"unknown benchmark {args.what!r}; valid: {', '.join(valid)}")
+    if args.what == "builtins":
+        from .experiments import builtins
+        from .scenes import scene_names
+
+        for s in args.scene or ():
+            if s not in scene_names():
+                raise VlmplanError(f"unknown built-in scene {s!r}; valid: {', '.join(scene_names())}")
+        if args.samples is not None and args.samples < 1:
+            raise VlmplanError(f"--samples must be >= 1, got {args.samples}")
+        rows = builtins.run_builtins(args.scene, args.samples)
+        if args.out:
+            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.out).write_text(builtins.to_csv(rows))
+        print(builtins.format_table(rows))
+        return 0
     print(bench.run(args.what))
     return 0
 
