@@ -17,7 +17,6 @@ from plan_scene import SMALL, write_yard  # noqa: E402
 import vlmplan as vp
 from vlmplan.errors import ConfigError, TaskError, UnknownObject
 from vlmplan.geometry import collider
-from vlmplan.relations import relation_holds
 
 
 @pytest.fixture(scope="module")
@@ -36,16 +35,30 @@ def result(files, tmp_path_factory):
 
 
 def test_plan_meets_the_task(result):
+    """Graded by hand-written geometry for this yard (not by vlmplan.relations, which the oracle
+    plans with): over the crate = above its 3 m top within its 4 x 4 m footprint grown 5% a side;
+    around the tower = outside its cylinder, close enough that it spans 15 degrees; in front of
+    the van = beyond its +y face within 45 degrees of +y."""
     plan, _ = result
-    scene, task = plan.scene, plan.task
+    task = plan.task
     t = [plan.visit_times[p.name] for p in task.ordered]
     assert t == sorted(t), "ordered POIs must be visited in order"
     assert plan.metrics["order_satisfied"]
-    for i, p in enumerate(task.pois):  # seen in its relation from its visit (ground truth)
+    at = {p.name: plan.visit_positions[i] for i, p in enumerate(task.pois)}
+    x, y, z = at["crate"]
+    assert z > 3.0 and abs(x + 8) <= 2.2 and abs(y + 6) <= 2.2, at["crate"]
+    tower_c, tower_r = np.array([8.0, 6.0, 6.0]), 0.5 * np.linalg.norm([3.0, 3.0, 12.0])
+    d = np.linalg.norm(at["tower"] - tower_c)
+    assert np.hypot(*(at["tower"][:2] - tower_c[:2])) > 1.5 or at["tower"][2] > 12.0
+    assert d <= tower_r / np.sin(np.radians(7.5)), d
+    v = at["van"] - np.array([6.0, -9.0, 1.1])
+    assert v[1] > 1.1 and np.degrees(np.arccos(v[1] / np.linalg.norm(v))) <= 45.0, at["van"]
+    for i, p in enumerate(task.pois):  # the flown camera points at each POI's box centre at its visit
+        c = plan.scene.object(p.name).center - plan.visit_positions[i]
+        d = plan.visit_directions[i]
+        assert np.degrees(np.arccos(c @ d / np.linalg.norm(c))) <= 25.0, p
         g = plan.ground_truth[i]
-        assert g["poi"] == p.name and g["seen"] and g["relation_ok"], g
-        assert relation_holds(plan.visit_positions[i][None], scene.object(p.name), p.relation)[0]
-    assert plan.metrics["poi_coverage"] == 1.0 and plan.metrics["relation_satisfaction"] == 1.0
+        assert g["poi"] == p.name and g["seen"], g
 
 
 def test_trajectory_is_certified_collision_free(result):
@@ -177,7 +190,7 @@ def test_one_viewpoint_plan_is_a_hover(files, tmp_path):
     assert m["distance_m"] == 0.0 and m["steps"] == 0 and m["steps_roadmap"] == 0
     assert m["kappa"] == 0.0 and m["jerk"] == 0.0 and 0.0 < m["duration_s"] < np.inf
     assert m["certified"] and m["min_clearance_m"] >= plan.roadmap.margin - 1e-6
-    assert m["poi_coverage"] == 1.0 and m["relation_satisfaction"] == 1.0 and m["max_yaw_rate_deg_s"] < 1e-6
+    assert m["poi_coverage"] == 1.0 and m["max_yaw_rate_deg_s"] < 1e-6
     n = len(plan.sample_t)
     np.testing.assert_allclose(plan.trajectory.position(plan.sample_t), np.repeat(plan.route.positions, n, axis=0),
                                rtol=0, atol=1e-9)
