@@ -117,6 +117,42 @@ def judge_heatmap(scene, roadmap, perception, poi_index: int = 0, ax=None):
     return fig
 
 
+def relation_regions(scene, roadmap, object_name: str, relations=("over", "in_front", "around"), extra=None):
+    """Top and side views of where each relation holds for one annotated object (the paper's
+    IV-A definitions, vlmplan.relations), over the roadmap nodes and ``extra`` points (m, 3):
+    one column per relation, nodes where it holds in colour, the rest grey, the object's box and
+    front drawn in."""
+    from ..relations import Box, inspect_range, relation_defined, relation_holds
+
+    plt = _plt()
+    obj = scene.object(object_name)
+    box = Box.of(obj)
+    pts = roadmap.nodes if extra is None else np.concatenate([roadmap.nodes, np.asarray(extra, float)])
+    fig, axes = plt.subplots(2, len(relations), figsize=(5 * len(relations), 9), squeeze=False)
+    lo, hi = box.bounds
+    colours = {"over": "tab:blue", "in_front": "tab:orange", "around": "tab:green", "inside": "tab:purple",
+               "arbitrary": "tab:olive"}
+    for col, rel in enumerate(relations):
+        holds = relation_holds(pts, box, rel) if relation_defined(box, rel) else np.zeros(len(pts), bool)
+        for row, (a, b, name) in enumerate(((0, 1, "top (x, y)"), (0, 2, "side (x, z)"))):
+            ax = axes[row, col]
+            ax.scatter(pts[~holds, a], pts[~holds, b], c="0.8", s=8)
+            ax.scatter(pts[holds, a], pts[holds, b], c=colours.get(rel, "k"), s=22, edgecolors="k", linewidths=0.3)
+            ax.add_patch(plt.Rectangle((lo[a], lo[b]), hi[a] - lo[a], hi[b] - lo[b], fill=False, ec="k", lw=1.5))
+            if box.front is not None:
+                c = box.center
+                ax.annotate("", xy=(c[a] + box.front[a] * box.radius * 2, c[b] + box.front[b] * box.radius * 2),
+                            xytext=(c[a], c[b]), arrowprops=dict(arrowstyle="->", color="red", lw=2))
+            r = inspect_range(box)
+            ax.set_xlim(box.center[a] - r, box.center[a] + r)
+            ax.set_ylim(box.center[b] - r, box.center[b] + r)
+            ax.set_aspect("equal")
+            ax.set_title(f"{rel} {obj.name}: {int(holds.sum())} of {len(pts)} points, {name}"
+                         + ("" if relation_defined(box, rel) else " (no front: undefined)"), fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
 def profiles_figure(plan, n: int = 300):
     """Speed and acceleration against the vehicle limits, and clearance along the trajectory."""
     from ..geometry import collider
