@@ -558,3 +558,26 @@ def test_export_errors_name_the_valid_options(tmp_path):
     with pytest.raises(ExportError, match="cannot read"):
         export_plan(tmp_path / "broken.json", "csv")
     assert issubclass(ExportError, VlmplanError)
+
+
+def test_qgc_gives_every_poi_of_a_shared_waypoint_its_own_roi_and_yaw():
+    """A stop serving two POIs: each visit is its own mission waypoint with the POI's own ROI and the
+    camera's yaw at that visit."""
+    from vlmplan.export import MAV_CMD_DO_SET_ROI_LOCATION, MAV_CMD_NAV_WAYPOINT, to_qgc
+
+    t = np.linspace(0, 10, 21)
+    pos = np.column_stack([np.clip(t, 0, 4), np.zeros_like(t), np.full_like(t, 5.0)])
+    d = np.tile([1.0, 0.0, 0.0], (len(t), 1))
+    d[(t >= 4) & (t <= 6)] = [0.0, 1.0, 0.0]
+    d[t > 6] = [0.0, -1.0, 0.0]
+    plan = {"version": 1,
+            "waypoints": [{"position": [0, 0, 5], "poi": None, "pois": []},
+                          {"position": [4, 0, 5], "poi": "a", "pois": ["a", "b"], "look_at": [4, 9, 0],
+                           "look_at_per_poi": [[4, 9, 0], [4, -9, 0]], "dwell_s": 6.0}],
+            "visits": [{"poi": "a", "t": 5.0, "position": [4, 0, 5]}, {"poi": "b", "t": 8.0, "position": [4, 0, 5]}],
+            "trajectory": {"t": t.tolist(), "position": pos.tolist(), "direction": d.tolist()}}
+    items = to_qgc(plan, origin=(47.0, 8.0, 400.0))["mission"]["items"]
+    rois = [it for it in items if it["command"] == MAV_CMD_DO_SET_ROI_LOCATION]
+    assert len(rois) == 2 and rois[0]["params"][4] > rois[1]["params"][4]  # a is north of b
+    wps = [it for it in items if it["command"] == MAV_CMD_NAV_WAYPOINT and it["params"][0] > 0]
+    assert [round(w["params"][3]) % 360 for w in wps] == [0, 180]  # yaw north for a, south for b

@@ -44,13 +44,22 @@ def _unit_or(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
 
 
 def _look_at(plan: Mapping[str, Any], poi: str, position: np.ndarray) -> np.ndarray | None:
-    """The look_at of the plan waypoint for ``poi`` nearest to ``position``, or None."""
+    """The camera target of ``poi`` at the plan waypoint serving it nearest to ``position``, or None.
+    A waypoint serving several POIs lists one target per POI (``look_at_per_poi``, same order as
+    ``pois``); older plans carry only the first POI's ``look_at``."""
     best, best_d = None, math.inf
     for w in plan["waypoints"]:
-        if w.get("poi") == poi and w.get("look_at") is not None:
-            d = float(np.linalg.norm(np.asarray(w["position"], float) - position))
-            if d < best_d:
-                best, best_d = np.asarray(w["look_at"], float), d
+        serves = w.get("pois") or ([w["poi"]] if w.get("poi") is not None else [])
+        if poi not in serves:
+            continue
+        k = serves.index(poi)
+        per = w.get("look_at_per_poi")
+        target = per[k] if per is not None and k < len(per) else (w.get("look_at") if k == 0 else None)
+        if target is None:
+            continue
+        d = float(np.linalg.norm(np.asarray(w["position"], float) - position))
+        if d < best_d:
+            best, best_d = np.asarray(target, float), d
     return best
 
 
