@@ -116,7 +116,7 @@ def test_key_objects_are_textured(name, obj):
 
 
 def test_us_flag_texture():
-    from vlmplan.scenes._shapes import us_flag
+    from vlmplan.scenes._textures import us_flag
 
     img = us_flag(260)[::-1].astype(int)  # upright
     h, w, _ = img.shape

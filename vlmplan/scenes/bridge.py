@@ -9,6 +9,7 @@ from PIL import Image, ImageDraw
 
 from ..scene import Scene
 from . import _shapes as S
+from . import _textures as T
 from .builder import SceneBuilder
 
 DECK_Z = 10.0  # road surface
@@ -62,7 +63,7 @@ def _terrain_and_river(b: SceneBuilder) -> None:
     x = np.linspace(-75.0, 75.0, 121)
     y = np.linspace(-50.0, 50.0, 81)
     X, Y = np.meshgrid(x, y)
-    n = S.smooth_noise(81, 121, 10, 31)
+    n = T.smooth_noise(81, 121, 10, 31)
     Z = _bank_height(X + 3.0 * np.sin(Y / 17.0)) + 0.6 * (n - 0.5) * (np.abs(X) > 36)
     terr = S.heightfield(x, y, Z, base=-8.0)
     c = S.face_centroids(terr)
@@ -72,7 +73,7 @@ def _terrain_and_river(b: SceneBuilder) -> None:
     col = np.clip(col.astype(int) + rng.integers(-8, 9, (len(col), 1)), 0, 255).astype(np.uint8)
     b.add(terr, color=col, solid=True)
     m, uv = S.textured_box((100.0, 100.0, 4.0), (0.0, 0.0, -2.0))
-    b.add(m, texture=S.water(384, 384, seed=33, base=(45, 90, 95)), uv=uv, object="river", solid=True)
+    b.add(m, texture=T.water(384, 384, seed=33, base=(45, 90, 95)), uv=uv, object="river", solid=True)
     # abutments on the banks
     for sx in (-1, 1):
         b.add(S.box((8.0, 12.0, 6.0), (sx * 56.0, 0.0, DECK_Z - 1.0 - 3.0)), color=(175, 172, 165), object="bridge")
@@ -80,7 +81,7 @@ def _terrain_and_river(b: SceneBuilder) -> None:
 
 def _road_texture(ppm: int = 8) -> np.ndarray:
     W, H = int(2 * HALF_L * ppm), int(2 * HALF_W * ppm)
-    img = np.asarray(Image.fromarray(S.noisy(W, H, (70, 70, 72), 0.08, seed=34, cells=60)[::-1]))
+    img = np.asarray(Image.fromarray(T.noisy(W, H, (70, 70, 72), 0.08, seed=34, cells=60)[::-1]))
     im = Image.fromarray(img.copy())
     d = ImageDraw.Draw(im)
     cy = H // 2
@@ -90,7 +91,7 @@ def _road_texture(ppm: int = 8) -> np.ndarray:
         d.rectangle([0, yy - 1, W, yy + 1], fill=(240, 240, 240))
     d.rectangle([0, 0, W, ppm - 1], fill=(160, 158, 150))  # sidewalks
     d.rectangle([0, H - ppm, W, H], fill=(160, 158, 150))
-    return S.as_texture(im)
+    return T.as_texture(im)
 
 
 def _deck(b: SceneBuilder) -> None:
@@ -189,7 +190,7 @@ def _truck(b: SceneBuilder, x: float, y: float) -> None:
     b.add(S.box((1.0, 2.2, 0.5), (x + 4.5, y, z + 0.9)), color=(60, 60, 60), object="truck")  # chassis
     m, uv = S.textured_box((9.5, 2.5, 3.0), (x, y, z + 1.1 + 1.5), uv_rect={"+x": (0, 0, 0.01, 0.01), "-x": (0, 0, 0.01, 0.01),
                                                                        "+z": (0, 0, 0.01, 0.01), "-z": (0, 0, 0.01, 0.01)})
-    b.add(m, texture=S.sign("DRONE FREIGHT", 512, 160, fg=(200, 30, 30), bg=(245, 245, 245)), uv=uv, object="truck",
+    b.add(m, texture=T.sign("DRONE FREIGHT", 512, 160, fg=(200, 30, 30), bg=(245, 245, 245)), uv=uv, object="truck",
           solid=True)
     wx = np.array([x + 6.2, x + 4.0, x + 2.9, x - 3.0, x - 4.1])
     cs = np.array([(wx_, y + sy * 0.95, z + 0.5) for wx_ in wx for sy in (-1, 1)])

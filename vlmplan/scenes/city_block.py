@@ -12,6 +12,7 @@ from PIL import Image, ImageDraw
 
 from ..scene import Scene
 from . import _shapes as S
+from . import _textures as T
 from .builder import SceneBuilder
 
 HALF = 105.0  # plots end here; the ground runs to 112
@@ -79,7 +80,7 @@ def _ground(b: SceneBuilder) -> None:
     G = HALF + 7.0
     ppm = 4
     n = int(2 * G * ppm)
-    img = np.asarray(Image.fromarray(S.noisy(n, n, (72, 72, 75), 0.08, seed=52, cells=80)[::-1]))
+    img = np.asarray(Image.fromarray(T.noisy(n, n, (72, 72, 75), 0.08, seed=52, cells=80)[::-1]))
     im = Image.fromarray(img.copy())
     d = ImageDraw.Draw(im)
     px = lambda v: int(round((v + G) * ppm))
@@ -96,9 +97,9 @@ def _ground(b: SceneBuilder) -> None:
             d.rectangle([px(k * 2.0) - 3, px(sgn * (AVENUE + 2.5)) - 6, px(k * 2.0) + 3, px(sgn * (AVENUE + 2.5)) + 6],
                         fill=white)
     m, uv = S.textured_box((2 * G, 2 * G, 0.3), (0.0, 0.0, -0.15))
-    b.add(m, texture=S.as_texture(im), uv=uv, solid=True)
+    b.add(m, texture=T.as_texture(im), uv=uv, solid=True)
     # raised pavements / plots of the four quarters, with curbs
-    pave = S.noisy(256, 256, (168, 165, 158), 0.1, seed=53)
+    pave = T.noisy(256, 256, (168, 165, 158), 0.1, seed=53)
     for sx in (-1, 1):
         for sy in (-1, 1):
             x0, x1 = sorted((sx * STREET, sx * (HALF + 3.0)))
@@ -273,7 +274,7 @@ def _lobby(b, base, a3, n3, length, floor_h, name) -> None:
     b.add(S.box((12.0, 4.2, 0.35), mid + n3 * 2.0 + [0, 0, floor_h - 0.1], yaw), color=(190, 190, 195), object=name)
     b.add(S.box((3.0, 0.1, 2.6), mid + n3 * 0.3 + [0, 0, 1.3], yaw), color=(30, 35, 40), object=name)  # doors
     m, uv = S.quad(mid + n3 * 0.27 + [0, 0, floor_h - 0.9], a3 * 9.0, (0.0, 0.0, 0.8))
-    b.add(m, texture=S.sign("ONE VLM PLAZA", 520, 48, fg=(240, 240, 240), bg=(40, 55, 70)), uv=uv, object=name,
+    b.add(m, texture=T.sign("ONE VLM PLAZA", 520, 48, fg=(240, 240, 240), bg=(40, 55, 70)), uv=uv, object=name,
           solid=False)
 
 
@@ -315,7 +316,7 @@ def _clock_tower(b: SceneBuilder, xy) -> None:
         # clock face with a raised ring and the door at the bottom of the front
         c = np.array([sx, sy, CURB + 34.0]) + a3 * (length / 2) + n3 * 0.06
         m, uv = S.quad(c, a3 * 5.0, (0.0, 0.0, 5.0))
-        b.add(m, texture=S.clock_face(256), uv=uv, object=name, solid=False)
+        b.add(m, texture=T.clock_face(256), uv=uv, object=name, solid=False)
         R = np.stack([a3, np.array([0.0, 0.0, 1.0]), n3], 1)
         b.add(S.torus(2.45, 0.18, c, R, sections=(40, 8)), color=(200, 170, 60), object=name)
     b.add(S.combine(frames), color=(110, 90, 60), object=name, solid=True)

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..scene import Scene
 from . import _shapes as S
+from . import _textures as T
 from .builder import SceneBuilder
 
 QUAY_Z = 2.0
@@ -52,10 +53,10 @@ def build() -> Scene:
 
 def _water_and_quay(b: SceneBuilder) -> None:
     m, uv = S.textured_box((120.0, 62.0 + 0.0, 3.0), (0.0, -40.0 + 31.0, -1.5))
-    b.add(m, texture=S.water(512, 288, seed=1), uv=uv, object="water", solid=True)
+    b.add(m, texture=T.water(512, 288, seed=1), uv=uv, object="water", solid=True)
     # quay: a concrete block along the north edge, its wall facing the water
     m, uv = S.textured_box((120.0, 18.0, 5.0), (0.0, 31.0, QUAY_Z - 2.5))
-    b.add(m, texture=S.noisy(384, 96, (150, 148, 140), 0.12, seed=2), uv=uv, solid=True)
+    b.add(m, texture=T.noisy(384, 96, (150, 148, 140), 0.12, seed=2), uv=uv, solid=True)
     # a yellow safety line and bollards along the edge, black rubber fenders on the wall
     b.add(S.box((120.0, 0.25, 0.02), (0.0, QUAY_Y + 0.6, QUAY_Z + 0.01)), color=(230, 190, 30))
     xs = np.arange(-56.0, 57.0, 8.0)
@@ -90,16 +91,16 @@ def _warehouse(b: SceneBuilder) -> None:
     x0, x1, y0, y1, h = -52.0, -26.0, 26.0, 38.0, 8.0
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
     m, uv = S.textured_box((x1 - x0, y1 - y0, h), (cx, cy, QUAY_Z + h / 2))
-    b.add(m, texture=S.brick(512, 256, 40, 30, seed=3), uv=uv, object="warehouse", solid=True)
+    b.add(m, texture=T.brick(512, 256, 40, 30, seed=3), uv=uv, object="warehouse", solid=True)
     b.add(S.gable_roof(x0, x1, y0, y1, QUAY_Z + h, QUAY_Z + h + 3.5), color=(70, 100, 90), object="warehouse")
     # big sliding door on the water side, with a sign above it
     m, uv = S.textured_box((5.0, 0.2, 5.0), (cx, y0 - 0.1, QUAY_Z + 2.5))
-    b.add(m, texture=S.planks(128, 128, 12, seed=4, base=(90, 60, 35), vertical=True), uv=uv,
+    b.add(m, texture=T.planks(128, 128, 12, seed=4, base=(90, 60, 35), vertical=True), uv=uv,
           object="warehouse", solid=True)
     b.add(S.boxes(np.array([[cx - 2.6, y0 - 0.15, QUAY_Z + 2.6], [cx + 2.6, y0 - 0.15, QUAY_Z + 2.6]]),
                   (0.2, 0.3, 5.2)), color=(50, 50, 50), object="warehouse")
     m, uv = S.quad((cx, y0 - 0.02, QUAY_Z + 6.4), (7.0, 0.0, 0.0), (0.0, 0.0, 1.2))
-    b.add(m, texture=S.sign("HARBOR", 420, 72, fg=(255, 255, 255), bg=(20, 50, 110)), uv=uv,
+    b.add(m, texture=T.sign("HARBOR", 420, 72, fg=(255, 255, 255), bg=(20, 50, 110)), uv=uv,
           object="warehouse", solid=False)
     for xa, xb in ((x0 + 1.5, cx - 3.5), (cx + 3.5, x1 - 1.5)):
         n = 3
@@ -115,13 +116,13 @@ def _flag(b: SceneBuilder) -> None:
     b.add(S.cylinder(0.09, (x, y, QUAY_Z + 0.5), (x, y, QUAY_Z + 12.0), 16), color=(235, 235, 235), object="flag")
     b.add(S.sphere(0.2, (x, y, QUAY_Z + 12.15), 2), color=(212, 175, 55), object="flag")
     m, uv = S.flag_sheet(4.6, 2.42, (x + 0.1, y, QUAY_Z + 11.8), amplitude=0.15)
-    b.add(m, texture=S.us_flag(260), uv=uv, object="flag", solid=True)
+    b.add(m, texture=T.us_flag(260), uv=uv, object="flag", solid=True)
 
 
 def _pier(b: SceneBuilder) -> None:
     x0, x1, ya, yb = 12.0, 18.0, -12.0, QUAY_Y + 0.5
     m, uv = S.textured_box((x1 - x0, yb - ya, 0.4), (0.5 * (x0 + x1), 0.5 * (ya + yb), QUAY_Z - 0.2))
-    b.add(m, texture=S.planks(96, 1024, 110, seed=5, base=(150, 112, 72)), uv=uv, object="pier", solid=True)
+    b.add(m, texture=T.planks(96, 1024, 110, seed=5, base=(150, 112, 72)), uv=uv, object="pier", solid=True)
     ys = np.arange(ya + 0.3, yb - 1.0, 3.4)
     piles = S.combine([S.cylinder(0.22, (x, y, -2.0), (x, y, QUAY_Z + 0.7), 10)
                        for y in ys for x in (x0 + 0.25, x1 - 0.25)])

@@ -10,6 +10,7 @@ from PIL import Image, ImageDraw
 
 from ..scene import Scene
 from . import _shapes as S
+from . import _textures as T
 from .builder import SceneBuilder
 
 ROOM = (10.0, 8.0, 3.5)
@@ -49,15 +50,15 @@ def build() -> Scene:
 def _room(b: SceneBuilder) -> None:
     X, Y, Z = ROOM
     m, uv = S.textured_box((X + 2 * WALL, Y + 2 * WALL, 0.1), (X / 2, Y / 2, -0.05))
-    b.add(m, texture=S.tiles(400, 320, 20, 16, base=(196, 198, 192), seed=21), uv=uv, solid=True)
-    plaster = S.noisy(256, 96, (232, 228, 218), 0.05, seed=22, speckle=3)
+    b.add(m, texture=T.tiles(400, 320, 20, 16, base=(196, 198, 192), seed=21), uv=uv, solid=True)
+    plaster = T.noisy(256, 96, (232, 228, 218), 0.05, seed=22, speckle=3)
     walls = [((WALL, Y + 2 * WALL, Z), (-WALL / 2, Y / 2, Z / 2)), ((WALL, Y + 2 * WALL, Z), (X + WALL / 2, Y / 2, Z / 2)),
              ((X, WALL, Z), (X / 2, -WALL / 2, Z / 2)), ((X, WALL, Z), (X / 2, Y + WALL / 2, Z / 2))]
     for ext, c in walls:
         m, uv = S.textured_box(ext, c)
         b.add(m, texture=plaster, uv=uv, solid=True)
     m, uv = S.textured_box((X + 2 * WALL, Y + 2 * WALL, 0.1), (X / 2, Y / 2, Z + 0.05))
-    b.add(m, texture=S.tiles(300, 240, 10, 8, base=(240, 240, 238), grout=(200, 200, 200), seed=23), uv=uv, solid=True)
+    b.add(m, texture=T.tiles(300, 240, 10, 8, base=(240, 240, 238), grout=(200, 200, 200), seed=23), uv=uv, solid=True)
     # skirting boards (interior side) and ceiling light panels
     sk = [((0.02, Y, 0.1), (0.01, Y / 2, 0.05)), ((0.02, Y, 0.1), (X - 0.01, Y / 2, 0.05)),
           ((X, 0.02, 0.1), (X / 2, 0.01, 0.05)), ((X, 0.02, 0.1), (X / 2, Y - 0.01, 0.05))]
@@ -66,7 +67,7 @@ def _room(b: SceneBuilder) -> None:
     b.add(S.boxes(np.array(lights), (1.2, 0.6, 0.04)), color=(255, 255, 245))
     # a poster on the east wall
     m, uv = S.quad((X - 0.005, 5.5, 1.7), (0.0, -1.2, 0.0), (0.0, 0.0, 0.85))
-    b.add(m, texture=S.sign("SAFETY\nFIRST", 240, 170, fg=(255, 255, 255), bg=(200, 60, 20)), uv=uv, solid=False)
+    b.add(m, texture=T.sign("SAFETY\nFIRST", 240, 170, fg=(255, 255, 255), bg=(200, 60, 20)), uv=uv, solid=False)
 
 
 def _door(b: SceneBuilder) -> None:
@@ -88,19 +89,19 @@ def _door(b: SceneBuilder) -> None:
     b.add(S.box((0.14, 0.022, 0.022), (hx - 0.06, y - 0.115, hz)), color=(190, 190, 195), object="door")
     b.add(S.box((0.05, 0.03, 0.16), (hx, y - 0.065, hz - 0.12)), color=(190, 190, 195), object="door")  # lock plate
     m, uv = S.quad((cx, y - 0.056, 1.65), (0.36, 0.0, 0.0), (0.0, 0.0, 0.14))
-    b.add(m, texture=S.sign("LAB 101", 256, 100, fg=(255, 255, 255), bg=(30, 90, 160)), uv=uv, object="door",
+    b.add(m, texture=T.sign("LAB 101", 256, 100, fg=(255, 255, 255), bg=(30, 90, 160)), uv=uv, object="door",
           solid=False)
 
 
 def _door_texture() -> np.ndarray:
     """Light oak door leaf with two recessed panels (painted shading)."""
-    base = np.asarray(Image.fromarray(S.planks(128, 256, 6, seed=24, base=(178, 130, 80), vertical=True)[::-1]))
+    base = np.asarray(Image.fromarray(T.planks(128, 256, 6, seed=24, base=(178, 130, 80), vertical=True)[::-1]))
     img = Image.fromarray(base.copy())
     d = ImageDraw.Draw(img)
     for y0, y1 in ((20, 110), (135, 236)):
         d.rectangle([18, y0, 110, y1], outline=(110, 75, 45), width=5)
         d.line([23, y1 - 4, 106, y1 - 4], fill=(215, 175, 125), width=2)
-    return S.as_texture(img)
+    return T.as_texture(img)
 
 
 def _robot(b: SceneBuilder, center: tuple[float, float]) -> None:
@@ -136,8 +137,8 @@ def _robot(b: SceneBuilder, center: tuple[float, float]) -> None:
             b.add(S.beams(np.array([knee]), np.array([foot]), 0.045, 0.04), color=black, object="robot")
             b.add(S.sphere(0.035, foot, 1), color=grey, object="robot")
     # printed logo decals (2 mm proud of the body)
-    side = S.logo("VLM", 512, 160)
-    top = S.logo("VLM", 512, 240)
+    side = T.logo("VLM", 512, 160)
+    top = T.logo("VLM", 512, 240)
     e = 0.004  # decals stand off the body (which is grown by S.EPS)
     for sy in (-1, 1):
         m, uv = S.quad((x0 - 0.02, y0 + sy * (W / 2 + e), zc), (-sy * 0.44, 0.0, 0.0), (0.0, 0.0, 0.137))
@@ -149,7 +150,7 @@ def _robot(b: SceneBuilder, center: tuple[float, float]) -> None:
 def _table(b: SceneBuilder) -> None:
     cx, cy, L, W, h = 2.4, 6.6, 1.8, 0.8, 0.75
     m, uv = S.textured_box((L, W, 0.04), (cx, cy, h - 0.02))
-    b.add(m, texture=S.planks(256, 128, 4, seed=25, base=(200, 160, 110)), uv=uv, object="table", solid=True)
+    b.add(m, texture=T.planks(256, 128, 4, seed=25, base=(200, 160, 110)), uv=uv, object="table", solid=True)
     legs = np.array([(cx + sx * (L / 2 - 0.06), cy + sy * (W / 2 - 0.06), (h - 0.04) / 2)
                      for sx in (-1, 1) for sy in (-1, 1)])
     b.add(S.boxes(legs, (0.05, 0.05, h - 0.04)), color=(60, 60, 65), object="table")
@@ -215,14 +216,14 @@ def _whiteboard(b: SceneBuilder) -> None:
     cx, w, h, zc = 5.0, 2.4, 1.2, 1.55
     img = Image.new("RGB", (480, 240), (250, 250, 250))
     d = ImageDraw.Draw(img)
-    S.draw_text(d, "VLM PLAN", 24, 18, 4, (30, 60, 170))
+    T.draw_text(d, "VLM PLAN", 24, 18, 4, (30, 60, 170))
     pts = [(40, 200), (120, 120), (210, 160), (300, 80), (420, 130)]
     d.line(pts, fill=(200, 30, 30), width=4)
     for p in pts:
         d.ellipse([p[0] - 8, p[1] - 8, p[0] + 8, p[1] + 8], outline=(20, 20, 20), width=3)
-    S.draw_text(d, "TODO: TEST", 250, 190, 3, (20, 120, 40))
+    T.draw_text(d, "TODO: TEST", 250, 190, 3, (20, 120, 40))
     m, uv = S.textured_box((w, 0.02, h), (cx, 0.01, zc), uv_rect={k: (0, 0, 0.01, 0.01) for k in ("-y", "+x", "-x", "+z", "-z")})
-    b.add(m, texture=S.as_texture(img), uv=uv, object="whiteboard", solid=True)
+    b.add(m, texture=T.as_texture(img), uv=uv, object="whiteboard", solid=True)
     f = 0.04
     fr = [((w + 2 * f, 0.04, f), (cx, 0.02, zc + h / 2 + f / 2)), ((w + 2 * f, 0.04, f), (cx, 0.02, zc - h / 2 - f / 2)),
           ((f, 0.04, h), (cx - w / 2 - f / 2, 0.02, zc)), ((f, 0.04, h), (cx + w / 2 + f / 2, 0.02, zc))]

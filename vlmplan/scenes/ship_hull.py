@@ -9,6 +9,7 @@ import numpy as np
 
 from ..scene import Scene
 from . import _shapes as S
+from . import _textures as T
 from .builder import SceneBuilder
 
 L = 60.0  # hull, transom at x = -30, stem at x = +30
@@ -124,7 +125,7 @@ def _draft_marks(side: int, x0: float = -12.5, cell: float = 0.06) -> S.Mesh:
     centres = []
     for m_ in range(1, 7):
         z = zk + m_
-        px = S.text_pixels(f"{m_}M") * cell
+        px = T.text_pixels(f"{m_}M") * cell
         tick = np.stack([np.arange(-8, 0) + 0.5, np.zeros(8)], 1) * cell
         for u, v in np.concatenate([px + [0.1, 0.0], tick]):
             zz = z + v
@@ -194,7 +195,7 @@ def _sea_floor(b: SceneBuilder) -> None:
     x = np.linspace(-60.0, 60.0, 97)
     y = np.linspace(-40.0, 40.0, 65)
     X, Y = np.meshgrid(x, y)
-    noise = S.smooth_noise(65, 97, 24, 42)
+    noise = T.smooth_noise(65, 97, 24, 42)
     Z = _floor_height(X, Y) + 0.5 * (noise - 0.5)
     floor = S.heightfield(x, y, Z, base=FLOOR - 6.0)
     nt = S.heightfield_top_faces(Z)

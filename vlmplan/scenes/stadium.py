@@ -9,6 +9,7 @@ from PIL import Image, ImageDraw
 
 from ..scene import Scene
 from . import _shapes as S
+from . import _textures as T
 from .builder import SceneBuilder
 
 PITCH = (105.0, 68.0)
@@ -26,7 +27,7 @@ REQUESTS = (
 def build() -> Scene:
     b = SceneBuilder("stadium")
     m, uv = S.textured_box((180.0, 140.0, 0.3), (0.0, 0.0, -0.15))
-    b.add(m, texture=S.noisy(256, 200, (120, 120, 115), 0.1, seed=11), uv=uv, solid=True)
+    b.add(m, texture=T.noisy(256, 200, (120, 120, 115), 0.1, seed=11), uv=uv, solid=True)
     m, uv = S.textured_box((FIELD[0], FIELD[1], 0.1), (0.0, 0.0, 0.05))
     b.add(m, texture=_pitch_texture(), uv=uv, object="field", solid=True)
     _stands(b)
@@ -64,7 +65,7 @@ def _pitch_texture(ppm: int = 10) -> np.ndarray:
     stripe = ((x - (FIELD[0] - PITCH[0]) / 2) // 5.25).astype(int) % 2
     g = np.where(stripe[None, :, None] == 0, np.array([52, 130, 48]), np.array([64, 150, 58]))
     img = np.broadcast_to(g, (H, W, 3)).astype(np.float32)
-    img = img * (0.93 + 0.12 * S.smooth_noise(H, W, 40, 12))[..., None]
+    img = img * (0.93 + 0.12 * T.smooth_noise(H, W, 40, 12))[..., None]
     im = Image.fromarray(np.clip(img, 0, 255).astype(np.uint8))
     d = ImageDraw.Draw(im)
     ox, oy = (FIELD[0] - PITCH[0]) / 2, (FIELD[1] - PITCH[1]) / 2
@@ -87,7 +88,7 @@ def _pitch_texture(ppm: int = 10) -> np.ndarray:
         d.ellipse([px - 3, py - 3, px + 3, py + 3], fill=white)
         qx, qy = P(x0 + sgn * 11.0, Wd / 2)
         d.arc([qx - r, qy - r, qx + r, qy + r], -53 if end == 0 else 127, 53 if end == 0 else 233, fill=white, width=wd)
-    return S.as_texture(im)
+    return T.as_texture(im)
 
 
 def _stand_profile() -> tuple[np.ndarray, list[str]]:
@@ -148,7 +149,7 @@ def _stands(b: SceneBuilder) -> None:
         b.add(S.boxes(cols, (0.6, 0.6, 3.2)), color=(200, 200, 205), object="stadium")
         # the stand's name along the fascia
         m, uv = S.quad((0.0, sy * (y0 - 0.02), top + 3.2), (sy * 40.0, 0.0, 0.0), (0.0, 0.0, 0.55))
-        b.add(m, texture=S.sign("NORTH STAND" if sy > 0 else "SOUTH STAND", 800, 22, fg=(20, 60, 150),
+        b.add(m, texture=T.sign("NORTH STAND" if sy > 0 else "SOUTH STAND", 800, 22, fg=(20, 60, 150),
                                bg=(235, 235, 240)), uv=uv, object="stadium", solid=False)
 
 
@@ -161,12 +162,12 @@ def _ad_boards(b: SceneBuilder) -> None:
         for x in np.arange(-45.0, 46.0, 10.0):
             c = (x, sy * hy, 0.55)
             m, uv = S.textured_box((9.6, 0.15, 0.9), c)
-            b.add(m, texture=S.sign(texts[k % 4], 256, 24, bg=colors[k % 4]), uv=uv, solid=True)
+            b.add(m, texture=T.sign(texts[k % 4], 256, 24, bg=colors[k % 4]), uv=uv, solid=True)
             k += 1
     for sx in (-1, 1):
         for y in (-25.0, -15.0, 15.0, 25.0):
             m, uv = S.textured_box((0.15, 9.6, 0.9), (sx * hx, y, 0.55))
-            b.add(m, texture=S.sign(texts[k % 4], 256, 24, bg=colors[k % 4]), uv=uv, solid=True)
+            b.add(m, texture=T.sign(texts[k % 4], 256, 24, bg=colors[k % 4]), uv=uv, solid=True)
             k += 1
 
 
@@ -244,10 +245,10 @@ def _score_texture() -> np.ndarray:
     img = Image.new("RGB", (640, 256), (12, 12, 16))
     d = ImageDraw.Draw(img)
     d.rectangle([0, 0, 639, 255], outline=(90, 90, 90), width=8)
-    S.draw_text(d, "HOME", 40, 40, 8, (255, 210, 40))
-    S.draw_text(d, "AWAY", 640 - 40 - S.text_width("AWAY", 8), 40, 8, (255, 210, 40))
-    S.draw_text(d, "45:00", (640 - S.text_width("45:00", 4)) / 2, 48, 4, (60, 220, 60))
-    S.draw_text(d, "2", 132 - S.text_width("2", 13) / 2, 125, 13, (255, 255, 255))
-    S.draw_text(d, "-", 320 - S.text_width("-", 13) / 2, 125, 13, (255, 255, 255))
-    S.draw_text(d, "1", 508 - S.text_width("1", 13) / 2, 125, 13, (255, 255, 255))
-    return S.as_texture(img)
+    T.draw_text(d, "HOME", 40, 40, 8, (255, 210, 40))
+    T.draw_text(d, "AWAY", 640 - 40 - T.text_width("AWAY", 8), 40, 8, (255, 210, 40))
+    T.draw_text(d, "45:00", (640 - T.text_width("45:00", 4)) / 2, 48, 4, (60, 220, 60))
+    T.draw_text(d, "2", 132 - T.text_width("2", 13) / 2, 125, 13, (255, 255, 255))
+    T.draw_text(d, "-", 320 - T.text_width("-", 13) / 2, 125, 13, (255, 255, 255))
+    T.draw_text(d, "1", 508 - T.text_width("1", 13) / 2, 125, 13, (255, 255, 255))
+    return T.as_texture(img)
