@@ -339,23 +339,31 @@ def yaw_rate_scale(trajectory: Trajectory, schedule: CameraSchedule, yaw_rate_ma
 
 
 def camera_targets(positions: np.ndarray, pois: tuple[tuple[int, ...], ...], poi_targets: dict,
-                   visits, view_dirs: np.ndarray) -> tuple[dict[int, np.ndarray], list[str]]:
+                   visits, view_dirs: np.ndarray, located=None) -> tuple[dict[int, np.ndarray], list[str]]:
     """The point the camera looks at for each POI, and a warning per POI without one.
 
-    A POI's target is the 3-D mean of its segmentation mask (re-confirmed by smoothing where its
-    waypoint moved: ``poi_targets``, else its candidate's). Never an annotated box. A POI whose
-    segmenter gave no 3-D point is aimed along the axis of the view the judge and segmenter
-    picked (``view_dirs[candidate.view]``, 10 m out), with a warning.
+    A POI's target is the centre of its **located box** (the robust 3-D box of its mask points over
+    every view that showed it, vlmplan.locate: the object's mass centre as the segmenter saw it),
+    else the 3-D mean of its candidate's mask (re-confirmed by smoothing where its waypoint
+    moved: ``poi_targets``). Never an annotated box. A POI whose segmenter gave no 3-D point is
+    aimed along the axis of the view the judge and segmenter picked (``view_dirs[candidate.view]``,
+    10 m out), with a warning.
     """
     by_poi = {c.poi_index: c for c in visits}
     where = {i: w for w, serves in enumerate(pois) for i in serves}
     out, warnings = {}, []
     for i, c in by_poi.items():
-        t = poi_targets.get(i, c.target)
+        here = np.asarray(positions[where[i]], float)
+        box = located[i] if located is not None and i < len(located) else None
+        t = None
+        if box is not None and np.linalg.norm(box.center - here) > 1e-3 * max(box.radius, 1e-3):
+            t = box.center
+        if t is None:
+            t = poi_targets.get(i, c.target)
         if t is None:
             t = c.target
-        if t is None:
-            t = np.asarray(positions[where[i]], float) + 10.0 * np.asarray(view_dirs[c.view], float)
+        if t is None or np.linalg.norm(np.asarray(t, float) - here) < 1e-9:
+            t = here + 10.0 * np.asarray(view_dirs[c.view], float)
             warnings.append(f"{c.poi}: the segmenter gave no 3-D point; the camera aims along the centre of the "
                             f"view the judge picked ({['+X', '-X', '+Y', '-Y', '+Z', '-Z'][c.view]})")
         out[i] = np.asarray(t, float)

@@ -27,7 +27,8 @@ class PoiCheck:
     relation_ok: bool | None
     """The paper's relation at the visit position (None: undefined, in_front without a front)."""
     angle_deg: float
-    """Angle between the flown camera axis at the visit and the direction to the box centre."""
+    """Angle between the flown camera axis at the visit and the direction to the box centre (0 when
+    the visit is inside the box, where every direction looks at it)."""
     distance_m: float
     steps: int
     distance_flown_m: float
@@ -47,7 +48,8 @@ def check_plan(plan) -> list[dict]:
         p, d = plan.visit_positions[i], plan.visit_directions[i]
         truth = relation_truth(p[None], Box.of(obj), poi.relation)
         c = obj.center - p
-        ang = float(np.degrees(np.arccos(np.clip(c @ d / max(np.linalg.norm(c), 1e-12), -1, 1))))
+        inside = bool(np.all((p >= obj.bounds[0]) & (p <= obj.bounds[1])))  # every direction sees the box
+        ang = 0.0 if inside else float(np.degrees(np.arccos(np.clip(c @ d / max(np.linalg.norm(c), 1e-12), -1, 1))))
         out.append({"poi": poi.name, "relation": poi.relation, "relation_ok": None if truth is None else bool(truth[0]),
                     "angle_deg": ang, "distance_m": float(box_distance(p[None], obj.bounds)[0])})
     return out
