@@ -1,4 +1,6 @@
-"""The oracle (ground truth from renders + boxes) and the simulated Table I judges."""
+"""The oracle: ground truth from renders (object-id buffers) and annotated boxes.
+
+The simulated judges (sim:) are tested in test_vlm_simulated.py."""
 
 from __future__ import annotations
 
@@ -8,26 +10,15 @@ import numpy as np
 import pytest
 import trimesh
 
-from vlmplan.errors import UnknownBackend, VlmError
-from vlmplan.relations import relation_holds
+from vlmplan.errors import VlmError
+from vlmplan.relations import relation_holds, sample_region
 from vlmplan.render import six_views
 from vlmplan.scene import SceneBuilder
-from vlmplan.task import POI
+from vlmplan.task import POI, Task
 from vlmplan.vlm import JudgeQuery, make_vlm
-from vlmplan.vlm.oracle import OracleJudge, SimulatedJudge
+from vlmplan.vlm.oracle import OracleJudge
 
-# Paper Table I, win rate (%) for over, inside, in front, around (transcribed from the paper).
-PAPER_TABLE_I = {
-    "gpt-4o": (96.21, 91.07, 92.36, 94.58),
-    "gpt-4o+sft": (97.84, 93.52, 94.91, 96.13),
-    "gpt-4o-mini": (91.12, 87.03, 89.42, 92.87),
-    "gpt-4o-mini+sft": (93.67, 89.94, 91.76, 94.25),
-    "qwen2.5-vl-7b": (83.74, 78.66, 80.12, 84.91),
-    "qwen2.5-vl-7b+sft": (88.45, 84.12, 85.73, 89.06),
-    "p=0.9": (90.0, 90.0, 90.0, 90.0),
-}
-RELS = ("over", "inside", "in_front", "around")
-N_JUDGEMENTS = 2500
+RELS = ("over", "inside", "in_front", "around", "arbitrary")
 
 
 def toy_scene():
@@ -50,104 +41,45 @@ def fake_views(position, object_index, h=4, w=4):
     return [SimpleNamespace(object_id=ids, camera=SimpleNamespace(position=np.asarray(position, float)))]
 
 
-def positions(n, seed=0):
-    """Viewpoints around the crate, some satisfying each relation and some not."""
+def positions(relation, n, seed=0):
+    """Viewpoints around the crate: half where ``relation`` holds (vlmplan.relations.sample_region),
+    half uniform in a box around it, so that both answers occur for every relation (since the
+    relations became the paper's, with a camera-set inspection range of about 13 m for the crate,
+    uniform points alone almost never are 'over' it)."""
     rng = np.random.default_rng(seed)
-    return rng.uniform([-8, -8, -1], [8, 8, 8], size=(n, 3))
+    crate = SCENE.object("crate")
+    inside = sample_region(crate, relation, n // 2, rng)
+    return np.concatenate([inside, rng.uniform([-16, -16, -4], [16, 16, 16], size=(n - n // 2, 3))])
 
 
-# ---- simulated win rates -------------------------------------------------------------------------
-
-@pytest.fixture(scope="module")
-def truths():
-    """Oracle answers per relation for the same viewpoints (ground truth for the win rate)."""
+@pytest.mark.parametrize("relation", RELS)
+def test_oracle_relation_is_the_relation_geometry(relation):
+    """The oracle decides every relation by vlmplan.relations, and both answers occur."""
     oracle = OracleJudge()
     crate = SCENE.object("crate")
-    pts = positions(N_JUDGEMENTS)
-    out = {}
-    for rel in RELS:
-        poi = POI("crate", rel)
-        out[rel] = [oracle.truth(fake_views(p, crate.index), poi, SCENE).relation_ok for p in pts]
-        # the oracle is the relation geometry: cross-check it against vlmplan.relations directly
-        np.testing.assert_array_equal(out[rel], relation_holds(pts, crate, rel))
-        assert 0.05 < np.mean(out[rel]) < 0.95 or rel == "inside"  # both answers occur
-    return pts, out
+    pts = positions(relation, 1000)
+    ans = [oracle.truth(fake_views(p, crate.index), POI("crate", relation), SCENE) for p in pts]
+    np.testing.assert_array_equal([a.relation_ok for a in ans], relation_holds(pts, crate, relation))
+    assert 0.05 < np.mean([a.relation_ok for a in ans]) < 0.95  # both answers occur
+    assert all(a.visible for a in ans) and all(a.raw == "(oracle)" for a in ans)  # 4 of 16 px: visible
+    assert not any(oracle.truth(fake_views(p, -5), POI("crate", relation), SCENE).visible for p in pts[:50])
 
 
-@pytest.mark.parametrize("model", list(PAPER_TABLE_I))
-def test_sim_win_rates_match_table_I(model, truths):
-    pts, truth = truths
-    sim = make_vlm(f"sim:{model}")
-    crate = SCENE.object("crate")
-    for rel, paper in zip(RELS, PAPER_TABLE_I[model]):
-        poi = POI("crate", rel)
-        wins = [sim.truth(fake_views(p, crate.index), poi, SCENE).relation_ok == t for p, t in zip(pts, truth[rel])]
-        rate = 100.0 * np.mean(wins)
-        assert abs(rate - paper) <= 2.0, f"{model} {rel}: realised {rate:.2f}% vs paper {paper}%"
+def test_oracle_in_front_needs_a_front():
+    """The mast has no annotated front: in_front is undefined, a one-line error (never 'around')."""
+    oracle = OracleJudge()
+    mast = SCENE.object("mast")
+    with pytest.raises(VlmError, match="in_front.*mast.*front"):
+        oracle.truth(fake_views((9.0, 0.0, 3.0), mast.index), POI("mast", "in_front"), SCENE)
+    with pytest.raises(VlmError, match="front"):
+        oracle.check_task(Task((), (POI("mast", "in_front"),)), scene=SCENE)
+    oracle.check_task(Task((), (POI("crate", "in_front"), POI("mast", "around"))), scene=SCENE)
 
 
-@pytest.mark.parametrize("model", ["gpt-4o", "qwen2.5-vl-7b", "p=0.9"])
-def test_sim_arbitrary_flips_visibility_at_the_mean_rate(model, truths):
-    pts, _ = truths
-    sim = make_vlm(f"sim:{model}")
-    crate = SCENE.object("crate")
-    poi = POI("crate", "arbitrary")
-    ans = [sim.truth(fake_views(p, crate.index), poi, SCENE) for p in pts]
-    assert all(a.relation_ok for a in ans)  # 'arbitrary' always holds; only visibility can be wrong
-    rate = 100.0 * np.mean([a.visible for a in ans])  # the crate is visible in every fake view
-    assert abs(rate - np.mean(PAPER_TABLE_I[model])) <= 2.0
-
-
-def test_sim_never_changes_visibility_for_a_relation_poi(truths):
-    pts, _ = truths
-    sim = make_vlm("sim:qwen2.5-vl-7b")
-    crate = SCENE.object("crate")
-    assert all(sim.truth(fake_views(p, crate.index), POI("crate", "over"), SCENE).visible for p in pts[:300])
-    assert not any(sim.truth(fake_views(p, -5), POI("crate", "over"), SCENE).visible for p in pts[:300])
-
-
-def test_sim_is_reproducible_and_seeded():
-    crate = SCENE.object("crate")
-    pts = positions(1500, seed=3)
-    poi = POI("crate", "around")
-
-    def answers(judge):
-        return np.array([judge.truth(fake_views(p, crate.index), poi, SCENE).relation_ok for p in pts])
-
-    a = make_vlm("sim:qwen2.5-vl-7b")
-    first = answers(a)
-    np.testing.assert_array_equal(first, answers(a))  # same question, same answer
-    np.testing.assert_array_equal(first, answers(make_vlm("sim:qwen2.5-vl-7b", seed=0)))  # across instances
-    other = answers(make_vlm("sim:qwen2.5-vl-7b", seed=1))
-    truth = relation_holds(pts, crate, "around")
-    flips0, flips1 = first != truth, other != truth
-    assert (flips0 != flips1).any()  # a different seed flips different questions
-    # independent flips at rate q agree with probability (1-q)^2 + q^2, not 1
-    q = 1 - 0.8491
-    assert np.mean(flips0 == flips1) == pytest.approx((1 - q) ** 2 + q ** 2, abs=0.03)
-    # and different models flip differently too
-    assert (answers(make_vlm("sim:gpt-4o")) != first).any()
-
-
-def test_sim_judge_reports_itself():
-    sim = make_vlm("sim:gpt-4o-mini+sft", seed=7)
-    assert isinstance(sim, SimulatedJudge) and sim.spec == "sim:gpt-4o-mini+sft" and sim.seed == 7
-    (j,) = sim.judge(fake_views((5, 0, 1), SCENE.object("crate").index), [POI("crate", "over")], scene=SCENE)
-    assert j.raw == "(sim:gpt-4o-mini+sft)"
-
-
-@pytest.mark.parametrize("spec", ["sim:gpt-5", "sim:claude", "sim:", "sim:p=1.5", "sim:p=-0.1", "sim:p=abc"])
-def test_unknown_sim_model(spec):
-    with pytest.raises(UnknownBackend) as e:
-        make_vlm(spec)
-    msg = str(e.value)
-    if spec.startswith("sim:p="):
-        assert "p=" in msg
-    elif spec != "sim:":
-        for model in PAPER_TABLE_I:
-            if model != "p=0.9":
-                assert f"sim:{model}" in msg
-        assert "sim:p=0.9" in msg
+def test_oracle_times_its_calls():
+    oracle = make_vlm("oracle")
+    oracle.judge(fake_views((4.0, 0.0, 1.0), SCENE.object("crate").index), [POI("crate", "over")], scene=SCENE)
+    assert oracle.usage.calls == 1 and oracle.usage.seconds > 0
 
 
 # ---- the oracle on real renders ------------------------------------------------------------------

@@ -12,7 +12,8 @@ from vlmplan.errors import UnknownBackend
 from vlmplan.vlm import BackendEntry, PromptedVLM, available_backends, make_vlm, register_backend
 from vlmplan.vlm import _REGISTRY
 from vlmplan.vlm.cache import DiskCache
-from vlmplan.vlm.oracle import OracleJudge, SimulatedJudge
+from vlmplan.vlm.oracle import OracleJudge
+from vlmplan.vlm.simulated import SimulatedJudge
 
 ALL = ("oracle", "sim:<model>", "openai:<model>", "hf:<model>", "replay:<file>")
 

@@ -2,8 +2,8 @@
 
 =====================  =================================================================
 ``oracle``             ground truth from the scene's annotations (default offline)
-``sim:<model>``        oracle + paper Table I error rates: gpt-4o, gpt-4o-mini,
-                       qwen2.5-vl-7b, each also with +sft; ``sim:p=0.9`` a flat rate
+``sim:<model>``        oracle + structured errors calibrated to paper Table I: gpt-4o,
+                       gpt-4o-mini, qwen2.5-vl-7b, each also with +sft; ``sim:p=0.9`` flat
 ``openai:<model>``     OpenAI-compatible chat API (official SDK); ``base_url=`` for
                        vLLM / Ollama / LM Studio; key from OPENAI_API_KEY
 ``hf:<path>``          local transformers Qwen2.5-VL (optional ``adapter=<path>``)
@@ -43,7 +43,7 @@ def register_backend(entry: BackendEntry) -> None:
 
 for _e in (
     BackendEntry("oracle", "vlmplan.vlm.oracle:OracleJudge", "ground truth from the scene", takes_arg=False),
-    BackendEntry("sim", "vlmplan.vlm.oracle:SimulatedJudge", "oracle + Table I error rates (sim:gpt-4o, sim:p=0.9)"),
+    BackendEntry("sim", "vlmplan.vlm.simulated:SimulatedJudge", "oracle + errors calibrated to Table I (sim:gpt-4o, sim:p=0.9)"),
     BackendEntry("openai", "vlmplan.vlm.openai:OpenAIVLM", "OpenAI-compatible chat API (openai:gpt-4o)", paid=True),
     BackendEntry("hf", "vlmplan.vlm.hf:HFVLM", "local transformers Qwen2.5-VL (hf:/path/to/model)", paid=True),
     BackendEntry("replay", "vlmplan.vlm.replay:ReplayVLM", "recorded transcript (replay:run/transcript.jsonl)"),
