@@ -4,11 +4,15 @@ Nothing in the planner imports this package except the ground-truth judges and s
 chooses by name (``oracle``, ``sim:*``, ``ground-truth``). Everything that grades a plan or labels
 data comes from here, and every relation is decided by :mod:`vlmplan.relations` (paper IV-A):
 
-* :mod:`.truth`: visibility, relation and apparent size of an annotated object from a viewpoint.
+* :mod:`.truth`: visibility, relation and apparent size of an annotated object from a viewpoint;
+* :mod:`.protocol`: the Table I protocol, balanced labelled (viewpoint, object, relation) samplings;
+* :mod:`.judges`: a judge's answers on the protocol and its win rates (Table I).
 """
 
 from __future__ import annotations
 
+from .judges import average_win_rates, judge_protocol, judge_protocol_many, seconds_per_call, win_rates
+from .protocol import ProtocolConfig, ProtocolItem, sample_protocol
 from .truth import (
     annotated_box,
     apparent_size_deg,
@@ -17,4 +21,6 @@ from .truth import (
     visible_pixels,
 )
 
-__all__ = ["annotated_box", "apparent_size_deg", "relation_truth_at", "require_annotated", "visible_pixels"]
+__all__ = ["annotated_box", "apparent_size_deg", "relation_truth_at", "require_annotated", "visible_pixels",
+           "ProtocolConfig", "ProtocolItem", "sample_protocol",
+           "judge_protocol", "judge_protocol_many", "win_rates", "average_win_rates", "seconds_per_call"]
