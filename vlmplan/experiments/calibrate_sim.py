@@ -1,6 +1,6 @@
 """Calibrate the simulated judges (``sim:<model>``) to paper Table I on the Table I protocol.
 
-    python -m vlmplan.experiments.calibrate_sim                 # all built-in scenes, the defaults
+    python -m vlmplan.experiments.calibrate_sim --cache out/calibrate_sim   # what ERROR_SCALE is from
     python -m vlmplan.experiments.calibrate_sim --scenes lab harbor --seeds 0 --render-size 128
 
 1. sample the protocol (vlmplan.eval.protocol) of each scene for each protocol seed; the items
@@ -16,7 +16,10 @@
    and spread over (protocol seed, judge seed) and the default seeds' (0, 0) figure.
 
 It prints ``ERROR_SCALE`` to paste into vlmplan/vlm/simulated.py and the table of target vs
-measured rates. Figures are for the simulated judges on our scenes: never a real model's.
+measured rates. The defaults (all 8 built-in scenes, protocol seeds 0-2, judge seeds 0-19, 35
+samplings, 256 px) take about 25 minutes on two cores, nearly all of it rendering; with the cache
+filled a rerun takes a minute and a half. Figures are for the simulated judges on our scenes:
+never a real model's.
 """
 
 from __future__ import annotations
@@ -157,7 +160,7 @@ def format_table(results: dict[str, dict[str, dict]]) -> str:
     return "\n".join(lines)
 
 
-def calibrate_sim(scenes=None, seeds=(0, 1, 2), judge_seeds=(0, 1, 2, 3, 4), n_samples: int = 35,
+def calibrate_sim(scenes=None, seeds=(0, 1, 2), judge_seeds=tuple(range(20)), n_samples: int = 35,
                   render_size: int = 256, cache: str | Path | None = None, models=(*TABLE_I, "p=0.9"),
                   verbose: bool = True) -> tuple[dict, dict]:
     """(fitted ERROR_SCALE, measured table per model and relation); see the module docstring."""
@@ -172,7 +175,7 @@ def main(argv=None) -> None:
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", nargs="*", default=None, help="built-in scenes (default: all)")
     ap.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2], help="protocol seeds")
-    ap.add_argument("--judge-seeds", nargs="*", type=int, default=[0, 1, 2, 3, 4])
+    ap.add_argument("--judge-seeds", nargs="*", type=int, default=list(range(20)))
     ap.add_argument("--n-samples", type=int, default=35)
     ap.add_argument("--render-size", type=int, default=256)
     ap.add_argument("--cache", default=None, help="directory for the sampled protocols (reused when present)")

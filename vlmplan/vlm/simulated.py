@@ -19,7 +19,8 @@ then makes mistakes that behave like a model's rather than like coin flips:
   - ``size = min(min_subtended_deg / theta, 2)``, ``theta`` the angle (degrees) the object's
     bounding sphere subtends at ``x`` (small = far = hard; 1 at the edge of the inspection range);
   - ``occlusion = 1 - f``, ``f`` the fraction of the object's unoccluded projection that the six
-    views show (its pixels in the object-id buffers over the pixels its box would cover);
+    views show (its pixels in the object-id buffers over the pixels its box would cover, so a
+    sparse object, a truss or a flag, counts as partly occluded);
   - ``boundary = exp(-|s(x)| / (boundary_width_frac * r))``, ``s`` the signed distance (metres)
     to the relation's decision boundary (:func:`relation_margin`: the top face and the footprint
     edge for over, the box faces for inside and around, the 45-degree cone and the front face
@@ -71,16 +72,35 @@ TABLE_I: dict[str, dict[str, float]] = {
 }
 TABLE_RELATIONS = ("over", "inside", "in_front", "around")
 
-# Relation error scales k[model][relation], fitted by `python -m vlmplan.experiments.calibrate_sim`
-# (all built-in scenes, protocol seeds 0-2, n_samples=35, render size 256; the same command prints
-# the win rates these produce, measured with judge seeds 0-4).
+# Relation error scales k[model][relation], fitted and checked by
+#
+#     python -m vlmplan.experiments.calibrate_sim          (its defaults: all 8 built-in scenes,
+#                                                         protocol seeds 0-2, judge seeds 0-19,
+#                                                         n_samples=35, render size 256)
+#
+# with the SimConfig defaults. The win rates (%) they produce, averaged over scenes: target /
+# mean over the 3 x 20 (protocol seed, judge seed) runs (sd of one run) / the default seeds' run
+# (protocol seed 0, judge seed 0):
+#
+#   model              over                 inside               in_front             around
+#   gpt-4o             96.21 96.3(1.5) 95.7 91.07 91.9(2.6) 94.3 92.36 92.3(1.6) 92.9 94.58 94.7(1.3) 95.7
+#   gpt-4o+sft         97.84 98.2(0.9) 98.9 93.52 92.0(2.9) 91.1 94.91 94.9(1.2) 95.0 96.13 96.2(1.2) 97.5
+#   gpt-4o-mini        91.12 91.4(2.2) 93.2 87.03 88.1(3.7) 89.3 89.42 89.5(1.6) 88.6 92.87 92.6(1.9) 95.7
+#   gpt-4o-mini+sft    93.67 93.6(2.0) 92.5 89.94 90.2(3.7) 92.9 91.76 91.4(1.8) 94.3 94.25 94.3(1.3) 96.8
+#   qwen2.5-vl-7b      83.74 83.7(3.1) 81.8 78.66 77.3(5.6) 74.6 80.12 80.2(2.6) 81.1 84.91 84.7(2.3) 80.7
+#   qwen2.5-vl-7b+sft  88.45 88.5(2.6) 84.3 84.12 84.2(4.0) 76.4 85.73 85.9(2.3) 81.8 89.06 89.0(2.1) 86.8
+#   p=0.9              90.00 90.8(1.9) 94.3 90.00 90.0(2.7) 93.2 90.00 90.5(2.1) 95.4 90.00 89.6(2.0) 91.4
+#
+# One run of 35 samplings per scene spreads by the sd shown (most for inside, where a scene has
+# one or two objects a vehicle fits in and their errors are coherent); the mean over runs is
+# within 2 points of Table I everywhere.
 ERROR_SCALE: dict[str, dict[str, float]] = {
-    "gpt-4o": {"over": 0.02821, "inside": 0.0604, "in_front": 0.08741, "around": 0.04689},
-    "gpt-4o+sft": {"over": 0.01608, "inside": 0.04383, "in_front": 0.05824, "around": 0.03348},
-    "gpt-4o-mini": {"over": 0.06609, "inside": 0.08772, "in_front": 0.121, "around": 0.06169},
-    "gpt-4o-mini+sft": {"over": 0.04711, "inside": 0.06804, "in_front": 0.09428, "around": 0.04975},
-    "qwen2.5-vl-7b": {"over": 0.121, "inside": 0.1443, "in_front": 0.2275, "around": 0.1306},
-    "qwen2.5-vl-7b+sft": {"over": 0.08596, "inside": 0.1074, "in_front": 0.1633, "around": 0.09465},
+    "gpt-4o": {"over": 0.02843, "inside": 0.06072, "in_front": 0.08893, "around": 0.04721},
+    "gpt-4o+sft": {"over": 0.0162, "inside": 0.04406, "in_front": 0.05925, "around": 0.03371},
+    "gpt-4o-mini": {"over": 0.06661, "inside": 0.08819, "in_front": 0.1232, "around": 0.06211},
+    "gpt-4o-mini+sft": {"over": 0.04749, "inside": 0.0684, "in_front": 0.09592, "around": 0.05009},
+    "qwen2.5-vl-7b": {"over": 0.122, "inside": 0.1451, "in_front": 0.2314, "around": 0.1315},
+    "qwen2.5-vl-7b+sft": {"over": 0.08664, "inside": 0.108, "in_front": 0.1661, "around": 0.0953},
 }
 
 
