@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import VlmError
+from ..eval.truth import visible_pixels
 from ..relations import Box, RelationConfig, relation_defined, relation_holds
 from ..task import POI, Task
 from .base import VLM, Judgement, JudgeMode
@@ -85,7 +86,7 @@ class OracleJudge(VLM):
         box = Box.of(obj)
         if not relation_defined(box, poi.relation):
             raise self._undefined(obj)
-        areas = object_pixels(views, obj.index)
+        areas = visible_pixels(views, obj.index)
         h, w = views[0].object_id.shape
         visible = int(areas.max()) >= self.config.min_pixels_frac * h * w
         pos = np.asarray(views[0].camera.position, float)
@@ -102,8 +103,3 @@ class OracleJudge(VLM):
         self.usage.add(calls=1 if mode == "batched" else len(pois), images=len(views),
                        seconds=time.perf_counter() - t0)
         return out
-
-
-def object_pixels(views, object_index: int) -> np.ndarray:
-    """(len(views),) int: pixels of each view whose object id is ``object_index``."""
-    return np.array([int(np.count_nonzero(v.object_id == object_index)) for v in views])

@@ -56,10 +56,11 @@ import numpy as np
 from scipy.special import ndtr
 
 from ..errors import UnknownBackend
+from ..eval.truth import apparent_size_deg, visible_pixels
 from ..relations import Box, RelationConfig, box_distance, inspect_range
 from ..task import POI
 from .base import Judgement
-from .oracle import OracleConfig, OracleJudge, object_pixels
+from .oracle import OracleConfig, OracleJudge
 
 # Paper Table I: win rate (%) for over, inside, in front, around.
 TABLE_I: dict[str, dict[str, float]] = {
@@ -227,9 +228,7 @@ def difficulty_features(points: np.ndarray, box, relation: str, pixels: np.ndarr
     its six views of ``view_hw`` pixels: {"size", "occlusion", "boundary"}, each (n,)."""
     b = Box.of(box)
     p = np.atleast_2d(np.asarray(points, float))
-    d = np.linalg.norm(p - b.center, axis=1)
-    theta = np.degrees(2.0 * np.arcsin(np.clip(b.radius / np.maximum(d, 1e-12), 0.0, 1.0)))
-    size = np.minimum(cfg.min_subtended_deg / np.maximum(theta, 1e-9), 2.0)
+    size = np.minimum(cfg.min_subtended_deg / np.maximum(apparent_size_deg(p, b), 1e-9), 2.0)
     frac = np.clip(np.asarray(pixels, float) / np.maximum(unoccluded_pixels(p, b, view_hw), 1e-9), 0.0, 1.0)
     margin = relation_margin(p, b, relation, cfg)
     boundary = np.exp(-np.abs(margin) / (sim.boundary_width_frac * max(b.radius, 1e-9)))
@@ -315,7 +314,7 @@ class SimulatedJudge(OracleJudge):
     def truth(self, views, poi: POI, scene) -> Judgement:
         j = super().truth(views, poi, scene)
         obj = scene.object(poi.name)
-        return self.answer(obj, poi.relation, views[0].camera.position, object_pixels(views, obj.index),
+        return self.answer(obj, poi.relation, views[0].camera.position, visible_pixels(views, obj.index),
                            views[0].object_id.shape, j)
 
 
