@@ -68,10 +68,14 @@ def plan_figure(plan):
     ax.plot(*plan.smoothed.positions[:, :2].T, "--", color="tab:blue", lw=1, label="smoothed path")
     pos = plan.trajectory.position(plan.sample_t)
     ax.plot(pos[:, 0], pos[:, 1], color="red", lw=2, label="trajectory")
+    stacked: dict[tuple, int] = {}  # POIs visited from one stop: one label line each
     for i, p in enumerate(plan.task.pois):
         v = plan.visit_positions[i]
         d = plan.visit_directions[i]
-        ax.annotate(f"{i + 1}. {p.name}", v[:2], fontsize=8, xytext=(4, 4), textcoords="offset points")
+        key = tuple(np.round(v, 2))
+        row = stacked.get(key, 0)
+        stacked[key] = row + 1
+        ax.annotate(f"{i + 1}. {p.name}", v[:2], fontsize=8, xytext=(4, 4 + 10 * row), textcoords="offset points")
         ax.arrow(v[0], v[1], d[0] * 0.05 * plan.scene.diagonal, d[1] * 0.05 * plan.scene.diagonal,
                  color=poi_colour(i), width=0.002 * plan.scene.diagonal)
     ax.legend(fontsize=7, loc="best")
