@@ -91,8 +91,10 @@ def test_plan_against_an_openai_compatible_server(tmp_path):
     with FakeOpenAIServer() as server:
         r = run("plan", "--scene", str(glb), "--task", str(task), "--config", str(cfg), "--out", str(out),
                 "--vlm", "openai:gpt-4o", "--base-url", server.base_url, "--segmenter", "ground-truth", env=env)
-        calls = len(server.requests)
+        calls = server.calls  # chat completions; the one GET /models before any work is free
+        checked = [q for q in server.requests if q["method"] == "GET"]
     assert r.returncode == 0, r.stderr
+    assert len(checked) == 1 and checked[0]["path"].endswith("/models")
     plan = json.loads((out / "plan.json").read_text())
     assert plan["vlm"]["backend"].startswith("openai:gpt-4o")
     assert calls >= plan["metrics"]["roadmap_nodes"] and plan["vlm"]["calls"] == calls

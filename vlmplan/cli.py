@@ -1,31 +1,68 @@
 """The `vlmplan` command: demo, plan, scenes, export, bench.
 
-A user mistake prints one line on stderr and exits with status 2; it never shows a traceback.
+Failure is designed (docs/errors.md): a user mistake, a bad file, a refused key or a full disk
+prints **one line** on stderr, ``vlmplan: error: <what is wrong; what would be right>``, and exits
+with status 2; a bad argument too (argparse's usage block is replaced by that line). Everything a
+run needs is checked before the first render or call (vlmplan.preflight). Python warnings and
+log records of a run are printed after it as ``vlmplan: warning: ...`` lines when it succeeds.
+A bug (an exception vlmplan did not raise on purpose) prints one ``vlmplan: internal error`` line
+and exits with status 3; ``VLMPLAN_TRACEBACK=1`` shows its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
+import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .errors import VlmplanError
+from .config_check import MAX_SEED
 
 DEMO_SCENE = "harbor"
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad argument is one line (and exit status 2) like every other mistake."""
+
+    def error(self, message: str):
+        self.exit(2, f"vlmplan: error: {message} (see {self.prog} --help)\n")
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer from 0 to {MAX_SEED}, got {text!r}") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be an integer from 0 to {MAX_SEED}, got {value}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {value}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="vlmplan", description="Language-guided inspection planning.")
+    p = _Parser(prog="vlmplan", description="Language-guided inspection planning.")
     sub = p.add_subparsers(dest="command", required=True)
 
     d = sub.add_parser("demo", help="plan a built-in scene with the offline oracle judge")
     d.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
     d.add_argument("--scene", default=DEMO_SCENE, help=f"built-in scene (default {DEMO_SCENE})")
-    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--seed", type=_seed, default=0, help=f"random seed, 0 to {MAX_SEED}")
 
     pl = sub.add_parser("plan", help="plan an inspection flight")
     pl.add_argument("--scene", required=True, help="built-in scene name or a mesh / point-cloud path")
@@ -45,7 +82,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="give every POI its own viewpoint (by default a waypoint may serve several and the flight turns there)")
     pl.add_argument("--no-cache", action="store_true", help="do not cache VLM replies on disk")
     pl.add_argument("--out", default="out/plan", help="output directory (default out/plan)")
-    pl.add_argument("--seed", type=int, default=0)
+    pl.add_argument("--seed", type=_seed, default=0, help=f"random seed, 0 to {MAX_SEED}")
     pl.add_argument("--config", help="a PlanConfig file (JSON or YAML), e.g. {roadmap: {n_samples: 400}}")
     pl.add_argument("--ablation", default="full", help="full, no_smoothing, no_simplify_no_smoothing, "
                     "low_resolution, paper_mode")
@@ -59,24 +96,78 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--origin", help="lat,lon,alt of the local frame origin (qgc)")
 
     b = sub.add_parser("bench", help="benchmarks, printed as figures and ratios")
-    b.add_argument("what", nargs="?", default="all", help="route, trajopt, render, all, or builtins (every built-in "
-                   "request planned with the oracle and graded per POI)")
-    b.add_argument("--scene", action="append", default=None, help="builtins: only these scenes (repeatable)")
-    b.add_argument("--samples", type=int, default=None, help="builtins: roadmap samples (default 800)")
-    b.add_argument("--out", default=None, help="builtins: also write the table as CSV here")
+    b.add_argument("what", nargs="?", default="all", help="route, trajopt, render, all, builtins (every built-in "
+                   "request planned with the oracle and graded per POI) or soak (many small random plans, each "
+                   "checked against the mesh, its route and a replan)")
+    b.add_argument("--scene", action="append", default=None, help="builtins, soak: only these scenes (repeatable)")
+    b.add_argument("--samples", type=_count, default=None, help="builtins: roadmap samples (default 800); "
+                   "soak: the largest roadmap drawn (default 120)")
+    b.add_argument("--out", default=None, help="builtins: also write the table as CSV here; soak: a folder for "
+                   "the per-plan results (a rerun resumes there)")
+    b.add_argument("--n", type=_count, default=None, help="soak: plans (default 30)")
+    b.add_argument("--seed", type=_seed, default=0, help="soak: seed of the draws")
+    b.add_argument("--vlm", action="append", default=None, help="soak: judges to draw from (repeatable; default "
+                   "oracle, sim:gpt-4o, sim:qwen2.5-vl-7b)")
+    b.add_argument("--base-url", help="soak: OpenAI-compatible server for openai: judges")
+    b.add_argument("--vlm-opt", action="append", default=[], metavar="KEY=VALUE", help="soak: judge option")
+    b.add_argument("--segmenter", help="soak: segmenter spec (default: the judge's)")
+    b.add_argument("--replan-every", type=_count, default=None,
+                   help="soak: replan every k-th plan and compare plan.json (default 1: all)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    commands = {"demo": _demo, "plan": _plan, "scenes": _scenes, "export": _export, "bench": _bench}
+    records: list[logging.LogRecord] = []
+    handler = _Collect(records)
+    root = logging.getLogger()
+    root.addHandler(handler)  # log records wait for the run's end (no lines between the error and the shell)
     try:
-        return {"demo": _demo, "plan": _plan, "scenes": _scenes, "export": _export, "bench": _bench}[args.command](args)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            code = commands[args.command](args)
     except VlmplanError as e:
-        print(f"vlmplan: error: {e}", file=sys.stderr)
-        return 2
+        return _fail(f"vlmplan: error: {_one_line(e)}", 2)
     except KeyboardInterrupt:
-        print("vlmplan: interrupted (VLM replies so far are cached; rerun to resume)", file=sys.stderr)
-        return 130
+        return _fail("vlmplan: interrupted (VLM replies so far are cached; rerun to resume)", 130)
+    except MemoryError:
+        return _fail("vlmplan: error: out of memory; use a smaller scene, fewer samples (config roadmap.n_samples) "
+                     "or smaller renders (perceive.render_size)", 2)
+    except BrokenPipeError:  # stdout closed early (| head): nothing to say
+        return 0
+    except OSError as e:  # a file system fault that no check caught
+        where = f" {e.filename}" if getattr(e, "filename", None) else ""
+        return _fail(f"vlmplan: error: cannot access{where}: {e.strerror or type(e).__name__}", 2)
+    except Exception as e:  # a bug: one line, the traceback on request
+        if os.environ.get("VLMPLAN_TRACEBACK"):
+            raise
+        return _fail(f"vlmplan: internal error: {type(e).__name__}: {_one_line(e)} (a bug in vlmplan; "
+                     "VLMPLAN_TRACEBACK=1 shows where)", 3)
+    finally:
+        root.removeHandler(handler)
+    for line in dict.fromkeys([*(str(w.message) for w in caught), *(r.getMessage() for r in records)]):
+        print(f"vlmplan: warning: {_one_line(line)}", file=sys.stderr)
+    return code
+
+
+class _Collect(logging.Handler):
+    def __init__(self, records: list):
+        super().__init__(logging.WARNING)
+        self.records = records
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append(record)
+
+
+def _one_line(e) -> str:
+    text = " ".join(str(e).split())
+    return text if len(text) <= 1000 else text[:1000] + "..."
+
+
+def _fail(line: str, code: int) -> int:
+    print(line, file=sys.stderr)
+    return code
 
 
 def _summary(plan, out: Path, seconds: float) -> str:
@@ -111,28 +202,38 @@ def _ends(plan) -> str:
 
 def _demo(args) -> int:
     from .pipeline import PlanConfig, plan
+    from .preflight import check_output_folder
     from .scenes import load_scene
 
     t0 = time.perf_counter()
+    out = check_output_folder(args.out, "--out")
     scene = load_scene(args.scene)
     if not scene.requests:
         raise VlmplanError(f"scene {scene.name!r} has no example request")
-    p = plan(scene, request=scene.requests[0], vlm="oracle", config=PlanConfig(), seed=args.seed)
-    out = Path(args.out)
+    p = plan(scene, request=scene.requests[0], vlm="oracle", config=PlanConfig(), seed=args.seed,
+             progress=sys.stderr.isatty())
     p.save(out)
     print(_summary(p, out, time.perf_counter() - t0))
     return 0
 
 
 def _plan(args) -> int:
+    from .errors import VlmError
     from .pipeline import PlanConfig, load_config, plan
+    from .preflight import check_judge, check_output_folder
     from .scenes import load_scene
-    from .task import load_task
+    from .segment import default_segmenter_spec, make_segmenter
+    from .task import check_request, load_task
     from .vlm import make_vlm
 
     t0 = time.perf_counter()
+    # everything is checked before the first render or call: arguments, the output folder, the
+    # config, the task, the scene, the judge's options, the segmenter, then the judge's server
+    request = check_request(args.request) if args.request is not None else None
+    out = check_output_folder(args.out, "--out")
     config = load_config(args.config) if args.config else PlanConfig()
     config = config.ablation(args.ablation)
+    task = load_task(args.task) if args.task else None
     scene = load_scene(args.scene)
     opts = {}
     if args.base_url:
@@ -151,18 +252,29 @@ def _plan(args) -> int:
         opts["on_parse_failure"] = args.on_parse_failure
     if args.one_viewpoint_per_poi:
         config = dataclasses.replace(config, one_viewpoint_per_poi=True)
-    for kv in args.vlm_opt:
-        key, sep, value = kv.partition("=")
-        if not sep or not key:
-            raise VlmplanError(f"--vlm-opt takes KEY=VALUE, got {kv!r}")
-        opts[key.strip()] = _literal(value.strip())
-    vlm = make_vlm(args.vlm, cache=False if args.no_cache else None, **opts)
-    task = load_task(args.task) if args.task else None
-    p = plan(scene, request=args.request, task=task, vlm=vlm, config=config, seed=args.seed, segmenter=args.segmenter)
-    out = Path(args.out)
+    opts.update(_vlm_options(args.vlm_opt))
+    try:
+        vlm = make_vlm(args.vlm, cache=False if args.no_cache else None, **opts)
+    except (TypeError, ValueError) as e:
+        raise VlmError(f"{args.vlm}: bad option value ({_one_line(e)}); see --vlm-opt in docs/backends.md") from None
+    segmenter = make_segmenter(args.segmenter or default_segmenter_spec(vlm.spec))
+    segmenter.check_scene(scene)
+    check_judge(vlm)  # the cache can be written; the server answers, takes the key and serves the model
+    p = plan(scene, request=request, task=task, vlm=vlm, config=config, seed=args.seed, segmenter=segmenter,
+             progress=sys.stderr.isatty())
     p.save(out)
     print(_summary(p, out, time.perf_counter() - t0))
     return 0
+
+
+def _vlm_options(pairs) -> dict:
+    opts = {}
+    for kv in pairs:
+        key, sep, value = kv.partition("=")
+        if not sep or not key.strip():
+            raise VlmplanError(f"--vlm-opt takes KEY=VALUE, got {kv!r}")
+        opts[key.strip()] = _literal(value.strip())
+    return opts
 
 
 def _literal(value: str):
@@ -178,7 +290,7 @@ def _literal(value: str):
     return value
 
 
-def _scenes(args) -> int:
+def _scenes(args) -> int:  # noqa: ARG001
     from .scenes import load_scene, scene_entry, scene_names
 
     for name in scene_names():
@@ -212,27 +324,54 @@ def _export(args) -> int:
 
 def _bench(args) -> int:
     from .experiments import bench
+    from .scenes import scene_names
 
-    valid = ("route", "trajopt", "render", "all", "builtins")
+    valid = ("route", "trajopt", "render", "all", "builtins", "soak")
     if args.what not in valid:
         raise VlmplanError(f"unknown benchmark {args.what!r}; valid: {', '.join(valid)}")
+    for s in args.scene or ():
+        if s not in scene_names():
+            raise VlmplanError(f"unknown built-in scene {s!r}; valid: {', '.join(scene_names())}")
+    soak_only = {"--n": args.n, "--vlm": args.vlm, "--base-url": args.base_url, "--segmenter": args.segmenter,
+                 "--replan-every": args.replan_every, "--vlm-opt": args.vlm_opt or None}
+    given = [k for k, v in soak_only.items() if v is not None]
+    if given and args.what != "soak":
+        raise VlmplanError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for `vlmplan bench soak`")
+    if args.what == "soak":
+        return _soak(args)
     if args.what == "builtins":
+        from . import atomic
         from .experiments import builtins
-        from .scenes import scene_names
+        from .preflight import check_output_file
 
-        for s in args.scene or ():
-            if s not in scene_names():
-                raise VlmplanError(f"unknown built-in scene {s!r}; valid: {', '.join(scene_names())}")
-        if args.samples is not None and args.samples < 1:
-            raise VlmplanError(f"--samples must be >= 1, got {args.samples}")
-        rows = builtins.run_builtins(args.scene, args.samples)
         if args.out:
-            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-            Path(args.out).write_text(builtins.to_csv(rows))
+            check_output_file(args.out, "--out")
+        rows = builtins.run_builtins(args.scene, args.samples, progress=sys.stderr.isatty())
+        if args.out:
+            atomic.write_text(args.out, builtins.to_csv(rows))
         print(builtins.format_table(rows))
         return 0
+    if args.scene or args.samples or args.out:
+        raise VlmplanError("--scene, --samples and --out are for `vlmplan bench builtins` and `vlmplan bench soak`")
     print(bench.run(args.what))
     return 0
+
+
+def _soak(args) -> int:
+    from .experiments import soak
+    from .preflight import check_output_folder
+
+    out = check_output_folder(args.out, "--out") if args.out else None
+    opts = _vlm_options(args.vlm_opt)
+    if args.base_url:
+        opts["base_url"] = args.base_url
+    cfg = soak.SoakConfig(n=args.n or 30, seed=args.seed, scenes=tuple(args.scene or soak.SoakConfig.scenes),
+                          judges=tuple(args.vlm or soak.SoakConfig.judges), vlm_options=tuple(sorted(opts.items())),
+                          segmenter=args.segmenter, max_samples=args.samples or soak.SoakConfig.max_samples,
+                          replan_every=args.replan_every or 1)
+    report = soak.run_soak(cfg, out=out, progress=sys.stderr.isatty())
+    print(soak.format_report(report))
+    return 0 if report.ok else 1
 
 
 if __name__ == "__main__":  # pragma: no cover

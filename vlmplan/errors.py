@@ -120,3 +120,11 @@ class ExportError(VlmplanError):
 
 class ConfigError(VlmplanError):
     """A configuration file or value that is not valid."""
+
+
+class OutputError(VlmplanError):
+    """A file or folder that cannot be written: not writable, a file in the way, a full disk."""
+
+
+class CacheError(VlmError):
+    """The VLM reply cache cannot be written (full disk, permissions); what it holds stays readable."""

@@ -23,7 +23,7 @@ from .geometry import collider
 from .metrics import clip_scores, ground_truth_visits, plan_metrics
 from .orient import camera_schedule, camera_targets, dwell_times, yaw_rate_scale
 from .perceive import perceive, refine
-from .plan_config import ABLATIONS, PlanConfig, choose_vehicle, load_config, resolve_position
+from .plan_config import ABLATIONS, PlanConfig, check_seed, choose_vehicle, load_config, resolve_position
 from .plan_result import PLAN_VERSION, Plan, load_plan
 from .prm import build_roadmap
 from .render import VIEW_DIRS
@@ -32,7 +32,7 @@ from .scene import Scene
 from .scenes import load_scene
 from .segment import Segmenter, default_segmenter_spec, make_segmenter
 from .smooth import smooth_route
-from .task import Task
+from .task import Task, check_request
 from .trajopt import optimize_with_dwells
 from .vehicles import get_vehicle
 from .vlm import VLM, make_vlm
@@ -62,6 +62,8 @@ def extract_task(vlm: VLM, request: str | None, task: Task | None, scene: Scene)
     can answer (a ground-truth judge needs every POI annotated) before any work."""
     if task is None and request is None:
         raise TaskError("give a request (text) or a task")
+    if request is not None:
+        request = check_request(request)
     if task is None:
         extra = {"scene": scene} if vlm.needs_scene else {}
         task = vlm.extract(request, scene_hint=list(scene.object_names), **extra)
@@ -82,6 +84,7 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
     from and lands at the scene's home when it has one (``config.start`` / ``config.end``).
     """
     timings: dict[str, float] = {}
+    seed = check_seed(seed)
     scene = load_scene(scene) if isinstance(scene, str) else scene
     vlm = make_judge(vlm, seed, **vlm_options)
     segmenter = make_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec))

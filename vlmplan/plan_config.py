@@ -3,22 +3,56 @@
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .config_check import MAX_SEED, Rule, above, at_least, between, check_fields, describe, each, matches, one_of
 from .errors import ConfigError
 from .fileio import read_mapping_file
 from .orient import CameraConfig
 from .perceive import PerceiveConfig
 from .prm import RoadmapConfig
+from .route import METHODS
 from .scene import Scene
 from .smooth import SmoothConfig
 from .trajopt import TrajoptConfig
-from .vehicles import Vehicle, get_vehicle
+from .vehicles import VEHICLES, Vehicle, get_vehicle
 
 ABLATIONS = ("full", "no_smoothing", "no_simplify_no_smoothing", "low_resolution", "paper_mode")
+ROUTE_METHODS = METHODS
+
+_POSITION = Rule(lambda v: isinstance(v, str) or len(v) == 3, "[x, y, z]")
+RULES: dict[str, Rule] = {
+    "roadmap.n_samples": between(1, 1_000_000), "roadmap.spacing_frac": between(0, 1, open_lo=True),
+    "roadmap.spacing": above(0), "roadmap.k_neighbors": between(1, 1000), "roadmap.margin": at_least(0),
+    "roadmap.altitude": Rule(lambda v: v[0] < v[1], "[z_min, z_max] with z_min < z_max"),
+    "roadmap.max_draws": between(1, 1000), "roadmap.bridge_rounds": between(0, 100),
+    "roadmap.seed": between(0, MAX_SEED),
+    "perceive.render_size": between(16, 4096), "perceive.saliency_threshold": between(0, 1),
+    "perceive.chunk": between(1, 100_000),
+    "smooth.alpha_min": between(0, 1, open_lo=True), "smooth.max_sweeps": between(0, 10_000),
+    "smooth.min_move": at_least(0),
+    "trajopt.margin": at_least(0), "trajopt.degree": between(5, 15), "trajopt.continuity": between(2, 7),
+    "trajopt.w_snap": at_least(0), "trajopt.w_jerk": at_least(0), "trajopt.w_collision": above(0),
+    "trajopt.w_waypoint": at_least(0), "trajopt.w_control": at_least(0),
+    "trajopt.waypoint_tolerance": above(0), "trajopt.poi_tolerance": above(0),
+    "trajopt.soft_margin_voxels": at_least(0), "trajopt.sample_spacing_voxels": above(0),
+    "trajopt.max_iterations": between(0, 1_000_000), "trajopt.check_every": between(1, 1_000_000),
+    "trajopt.max_backtracks": between(0, 100), "trajopt.max_depth": between(0, 20),
+    "trajopt.limit_fraction": between(0, 1, open_lo=True), "trajopt.time_optimal_rounds": between(0, 100),
+    "trajopt.tolerance": above(0),
+    "refine_rounds": between(0, 100),
+    "route_method": one_of(ROUTE_METHODS), "vehicle": one_of(("auto", *VEHICLES)),
+    "start": _POSITION, "end": _POSITION,
+    "camera.hold_s": above(0), "camera.min_turn_s": above(0), "camera.window_s": above(0),
+    "camera.yaw_margin": between(0, 1, open_lo=True),
+    "trajectory_samples": between(2, 1_000_000), "keyframe_size": each(between(16, 8192)),
+    "keyframe_fov_deg": between(1, 179),
+}
+"""The allowed range of every number in a PlanConfig (type checks come from the annotations)."""
 
 
 @dataclass(frozen=True)
@@ -61,6 +95,13 @@ class PlanConfig:
     keyframe_fov_deg: float = 50.0
     """Vertical field of view of the inspection camera at the keyframes, degrees."""
 
+    def __post_init__(self):
+        check_fields(self, "config", RULES)  # one ConfigError naming the field, what it must be and what it got
+        for what in ("start", "end"):
+            v = getattr(self, what)
+            if isinstance(v, str) and v not in ("auto", "home"):
+                raise ConfigError(f"config.{what} must be [x, y, z] (metres), 'home', 'auto' or null, not {v!r}")
+
     def ablation(self, name: str) -> PlanConfig:
         """This config with one ablation of paper Table II applied."""
         if name == "full":
@@ -87,25 +128,35 @@ class PlanConfig:
 
 def _from_dict(cls, data: dict, where: str):
     if not isinstance(data, dict):
-        raise ConfigError(f"{where} must be a mapping")
+        raise ConfigError(f"{where} must be a mapping of settings, e.g. {{\"n_samples\": 400}}, got {data!r}"[:300])
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = set(data) - set(fields)
     if unknown:
-        raise ConfigError(f"unknown key(s) {sorted(unknown)} in {where}; valid: {', '.join(fields)}")
+        raise ConfigError(f"unknown key(s) {sorted(map(str, unknown))} in {where}; valid: {', '.join(fields)}")
+    hints = typing.get_type_hints(cls)
     kw = {}
     defaults = cls()
     for k, v in data.items():
         cur = getattr(defaults, k)
         if dataclasses.is_dataclass(cur):
             kw[k] = _from_dict(type(cur), v, f"{where}.{k}")
-        elif isinstance(v, list):  # JSON / YAML lists become tuples (configs are frozen and hashable)
-            kw[k] = tuple(v)
-        else:
-            kw[k] = v
+            continue
+        if isinstance(v, list):  # JSON / YAML lists become tuples (configs are frozen and hashable)
+            v = tuple(v)
+        if not matches(v, hints[k]):  # before construction: a field's own checks then see the right types
+            raise ConfigError(f"{where}.{k} must be {describe(hints[k])}, got {v!r}"[:300])
+        kw[k] = v
     try:
         return cls(**kw)
-    except TypeError as e:
+    except (TypeError, ValueError) as e:
         raise ConfigError(f"{where}: {e}") from None
+
+
+def check_seed(seed) -> int:
+    """``seed`` if it is an integer in [0, MAX_SEED], else ConfigError saying so."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) <= MAX_SEED:
+        raise ConfigError(f"seed must be an integer from 0 to {MAX_SEED}, got {seed!r}")
+    return int(seed)
 
 
 def load_config(path: str | Path) -> PlanConfig:

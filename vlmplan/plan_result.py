@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import TMP_PREFIX, check_writable, output_error
 from .errors import ConfigError
 from .perceive import Perception
 from .plan_config import PlanConfig, jsonable
@@ -109,11 +113,34 @@ class Plan:
         })
 
     def save(self, out_dir: str | Path, html: bool = True, figures: bool = True) -> Path:
-        """Write plan.json, scene.html (static meshcat), plan.png and keyframes/ under out_dir."""
+        """Write plan.json, scene.html (static meshcat), plan.png and keyframes/ under out_dir.
+
+        Nothing is half written (vlmplan.atomic): every file is made in a staging folder inside
+        out_dir, then renamed into place, plan.json last, so a run killed while saving leaves each
+        file complete or absent (and at worst a ``.vlmplan-tmp-*`` folder to delete).
+        """
+        out = check_writable(out_dir)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            stage = Path(tempfile.mkdtemp(dir=out, prefix=TMP_PREFIX + "save-"))
+        except OSError as e:
+            raise output_error(out, e, "write into") from None
+        try:
+            self._write_files(stage, html, figures)
+            written = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
+            written.sort(key=lambda r: r == Path("plan.json"))  # plan.json last: it marks a complete save
+            for rel in written:
+                (out / rel).parent.mkdir(parents=True, exist_ok=True)
+                os.replace(stage / rel, out / rel)
+        except OSError as e:
+            raise output_error(out, e, "write into") from None
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
+        return out
+
+    def _write_files(self, out: Path, html: bool, figures: bool) -> None:
         from .render import save_png
 
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
         (out / "plan.json").write_text(json.dumps(self.to_dict(), indent=1))
         kf = out / "keyframes"
         kf.mkdir(exist_ok=True)
@@ -137,7 +164,6 @@ class Plan:
             from .viz.meshcat_scene import write_static_html
 
             write_static_html(self, out / "scene.html")
-        return out
 
 
 def _slug(name: str) -> str:
@@ -151,7 +177,22 @@ def load_plan(path: str | Path) -> dict:
         p = p / "plan.json"
     if not p.exists():
         raise ConfigError(f"plan file not found: {p}")
-    data = json.loads(p.read_text())
-    if data.get("version") != PLAN_VERSION:
-        raise ConfigError(f"{p} is plan version {data.get('version')!r}; this vlmplan reads version {PLAN_VERSION}")
+    try:
+        data = json.loads(p.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
+        raise ConfigError(f"{p} is not a readable plan.json ({type(e).__name__}: {str(e).splitlines()[0][:120]}); "
+                          "it may be truncated or edited: plan again or restore it") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{p} is not a plan: it holds a JSON {type(data).__name__}, not an object")
+    check_plan_version(data.get("version"), p)
     return data
+
+
+def check_plan_version(version, where) -> None:
+    """ConfigError unless ``version`` is the plan version this vlmplan reads (naming a newer one)."""
+    if version == PLAN_VERSION and not isinstance(version, bool):
+        return
+    if isinstance(version, int) and not isinstance(version, bool) and version > PLAN_VERSION:
+        raise ConfigError(f"{where} is plan version {version}, written by a newer vlmplan; this vlmplan reads "
+                          f"version {PLAN_VERSION}: upgrade vlmplan to read it")
+    raise ConfigError(f"{where} is plan version {version!r}; this vlmplan reads version {PLAN_VERSION}")

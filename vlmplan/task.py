@@ -10,10 +10,12 @@ Files are JSON or YAML::
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from .atomic import write_text
 from .errors import TaskError
 
 Relation = Literal["inside", "over", "in_front", "around", "arbitrary"]
@@ -24,6 +26,45 @@ _SYNONYMS = {
     "in": "inside", "around": "around", "near": "around", "any": "arbitrary", "none": "arbitrary",
     "": "arbitrary",
 }
+
+
+MAX_REQUEST_CHARS = 4000
+"""A request is a sentence or a few; longer text is refused before any call (it would be paid for)."""
+MAX_POIS = 32
+"""POIs in one task (each is a routing cluster and part of every judge prompt)."""
+MAX_NAME_CHARS = 200
+"""Characters in one POI name."""
+STOPWORDS = frozenset("""
+a an the and or then next first second third finally lastly last after afterwards before also please
+to of at on in into from with by for as is are be it its this that these those there here some any all
+fly go flight inspect look check see view visit take make do can could would you me my our we i
+over above around inside within front behind near close next top side""".split())
+"""Words that alone name nothing to inspect (order words, relations, verbs, articles)."""
+
+
+def check_request(text) -> str:
+    """The request, stripped; TaskError naming what is wrong with it (not text, not UTF-8, empty,
+    longer than MAX_REQUEST_CHARS, control characters, or only words of STOPWORDS)."""
+    if not isinstance(text, str):
+        raise TaskError(f"a request is text, got {type(text).__name__}")
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as e:
+        raise TaskError(f"the request is not valid UTF-8 text (character {e.start}); pass plain text") from None
+    text = text.strip()
+    if not text:
+        raise TaskError("the request is empty; say what to inspect, e.g. 'fly over the boat'")
+    if len(text) > MAX_REQUEST_CHARS:
+        raise TaskError(f"the request is {len(text):,} characters; at most {MAX_REQUEST_CHARS:,} (say what to "
+                        "inspect in a sentence or two, or give a task file)")
+    bad = next((c for c in text if ord(c) < 32 and c not in "\t\n\r"), None)
+    if bad is not None:
+        raise TaskError(f"the request contains a control character ({bad!r}); pass plain text")
+    words = re.findall(r"[^\W_]+", text.lower())
+    if not any(w not in STOPWORDS and not w.isdigit() for w in words):
+        raise TaskError(f"the request {text[:80]!r} names nothing to inspect; name an object, "
+                        "e.g. 'fly over the boat, then look at the flag'")
+    return text
 
 
 def parse_relation(value: str | None) -> str:
@@ -49,7 +90,9 @@ class POI:
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.strip():
-            raise TaskError("a POI needs a non-empty name")
+            raise TaskError(f"a POI needs a non-empty name (text), got {self.name!r}"[:200])
+        if len(self.name) > MAX_NAME_CHARS:
+            raise TaskError(f"a POI name is {len(self.name):,} characters; at most {MAX_NAME_CHARS}")
         object.__setattr__(self, "name", self.name.strip())
         object.__setattr__(self, "relation", parse_relation(self.relation))
 
@@ -71,6 +114,8 @@ class Task:
         object.__setattr__(self, "unordered", tuple(self.unordered))
         if not self.pois:
             raise TaskError("the task names no POI")
+        if len(self.pois) > MAX_POIS:
+            raise TaskError(f"the task names {len(self.pois)} POIs; at most {MAX_POIS} per flight (split it)")
         names = [p.name.lower() for p in self.pois]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
@@ -131,7 +176,5 @@ def save_task(task: Task, path: str | Path) -> Path:
     if path.suffix.lower() in (".yaml", ".yml"):
         import yaml
 
-        path.write_text(yaml.safe_dump(task.to_dict(), sort_keys=False))
-    else:
-        path.write_text(json.dumps(task.to_dict(), indent=2))
-    return path
+        return write_text(path, yaml.safe_dump(task.to_dict(), sort_keys=False))
+    return write_text(path, json.dumps(task.to_dict(), indent=2))

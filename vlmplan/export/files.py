@@ -8,6 +8,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
+from .. import atomic
 from ..errors import ExportError
 from .csv_json import to_csv, to_json
 from .qgc import to_qgc
@@ -39,11 +40,15 @@ def read_plan(path: str | Path) -> dict[str, Any]:
     """Read a plan.json file into a dict (ExportError if missing or not JSON)."""
     path = Path(path)
     try:
-        return json.loads(path.read_text())
+        return json.loads(path.read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise ExportError(f"plan file not found: {path}") from None
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ExportError(f"cannot read plan file {path}: {err}") from None
+    except IsADirectoryError:
+        raise ExportError(f"{path} is a folder; give the plan.json inside it") from None
+    except (OSError, ValueError, RecursionError) as err:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
+        first = str(err).splitlines()[0][:120] if str(err) else type(err).__name__
+        raise ExportError(f"cannot read plan file {path} ({first}): it is not a complete plan.json; "
+                          "plan again or restore it") from None
 
 
 def export_plan(
@@ -74,9 +79,5 @@ def export_plan(
         target = Path(out)
         if target.is_dir():
             target = target / (stem + SUFFIXES[fmt])
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(text)
-    except OSError as err:
-        raise ExportError(f"cannot write {target}: {err}") from None
+    atomic.write_text(target, text)  # complete or absent; OutputError names the cause
     return target

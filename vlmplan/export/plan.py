@@ -42,8 +42,12 @@ def validate_plan(plan: Mapping[str, Any]) -> None:
     if missing:
         raise ExportError(f"plan is missing required keys: {', '.join(missing)} "
                           f"(a version-1 plan needs {', '.join(REQUIRED_KEYS)})")
-    if plan["version"] != 1:
-        raise ExportError(f"unsupported plan version {plan['version']!r}; this exporter reads version 1")
+    version = plan["version"]
+    if version != 1 or isinstance(version, bool):
+        newer = isinstance(version, int) and not isinstance(version, bool) and version > 1
+        raise ExportError(f"unsupported plan version {version!r}"
+                          f"{' (written by a newer vlmplan: upgrade vlmplan)' if newer else ''}; "
+                          "this exporter reads version 1")
     scene = plan.get("scene") or {}
     if scene.get("up", "z") != "z" or scene.get("units", "m") != "m":
         raise ExportError(f"plan frame must be z-up metres (scene says up={scene.get('up')!r}, "

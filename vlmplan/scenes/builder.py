@@ -130,6 +130,11 @@ class SceneBuilder:
         )
 
 
+MAX_COORDINATE_M = 100_000.0
+"""Largest |coordinate| (metres, after the sidecar's units) a scene may have: embree casts rays in
+float32, whose resolution at 1e5 m is under a centimetre."""
+
+
 def make_scene(
     name: str,
     vertices: np.ndarray,
@@ -147,8 +152,13 @@ def make_scene(
         raise SceneError(f"scene {name!r} is empty: no triangles")
     if not np.isfinite(vertices).all():
         raise SceneError(f"scene {name!r} has non-finite vertex coordinates")
-    if faces.min() < 0 or faces.max() >= len(vertices):
+    if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
         raise SceneError(f"scene {name!r} has faces that index missing vertices")
+    reach = float(np.abs(vertices).max())
+    if reach > MAX_COORDINATE_M:
+        raise SceneError(f"scene {name!r} has coordinates up to {reach:.3g} m; vlmplan needs them within "
+                         f"+-{MAX_COORDINATE_M:,.0f} m (ray casting is single precision): move the origin into "
+                         "the scene (subtract e.g. its UTM offset) or check its units (sidecar 'units')")
     keep = _valid_faces(vertices, faces)
     if not keep.all():
         warnings.warn(f"scene {name!r}: dropped {int((~keep).sum())} degenerate or duplicate faces", stacklevel=3)
@@ -157,7 +167,8 @@ def make_scene(
             if kwargs.get(k) is not None:
                 kwargs[k] = kwargs[k][keep]
         if len(faces) == 0:
-            raise SceneError(f"scene {name!r} is empty after dropping degenerate faces")
+            raise SceneError(f"scene {name!r} is empty: no usable triangle, every face has zero area or repeats "
+                             "another (degenerate); the mesh has no surface to inspect")
     objects = _make_objects(vertices, faces, face_object, object_names, annotations or {})
     if kwargs.get("face_part") is None:
         kwargs["face_part"] = np.zeros(len(faces), np.int32)

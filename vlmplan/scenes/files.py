@@ -18,6 +18,7 @@ from ..errors import SceneError
 from ..scene import Scene
 from .builder import solid_components
 from .points import points_to_raw, read_points
+from .precheck import inside, precheck_file
 from .sidecar import raw_to_scene, read_sidecar
 
 MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".off")
@@ -29,10 +30,13 @@ def load_scene_file(path: str | Path, sidecar: str | Path | None = None) -> Scen
     path = Path(path)
     if not path.exists():
         raise SceneError(f"scene file not found: {path}")
+    if path.is_dir():
+        raise SceneError(f"{path} is a folder; give the scene's mesh or point-cloud file")
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES + POINT_SUFFIXES:
         raise SceneError(f"unknown scene format {suffix!r} for {path}; use one of "
                          + ", ".join(MESH_SUFFIXES + POINT_SUFFIXES))
+    precheck_file(path)  # empty, another format, truncated, too large, or pointing outside its folder
     side = read_sidecar(Path(sidecar) if sidecar else path.with_name(path.stem + ".scene.json"),
                         default_up="y" if suffix in (".glb", ".gltf") else "z")
     if suffix in POINT_SUFFIXES:
@@ -42,20 +46,44 @@ def load_scene_file(path: str | Path, sidecar: str | Path | None = None) -> Scen
         if isinstance(loaded, trimesh.PointCloud):
             raw = points_to_raw((np.asarray(loaded.vertices), _pc_colors(loaded)), side)
         else:
-            raw = _scene_to_raw(loaded)
+            try:
+                raw = _scene_to_raw(loaded)
+            except SceneError as e:
+                raise SceneError(f"{path}: {e}") from None
     return raw_to_scene(path.stem, raw, side, source=str(path))
+
+
+class _FolderResolver(trimesh.resolvers.FilePathResolver):
+    """trimesh's file resolver, confined to the scene's folder (textures, buffers, materials)."""
+
+    def __init__(self, scene_file: Path):
+        super().__init__(scene_file)
+        self._scene_file = scene_file
+
+    def get(self, name):
+        inside(self._scene_file, str(name), "referenced file")
+        return super().get(name)
 
 
 def _load_trimesh(path: Path):
     suffix = path.suffix.lower()
+    resolver = _FolderResolver(path)
     try:  # process=False: trimesh's processing silently drops non-finite vertices and their faces
-        if suffix == ".obj":
-            loaded = trimesh.load(path, force="scene", split_objects=True, split_groups=True,
-                                  group_material=False, process=False)
-        else:
-            loaded = trimesh.load(path, force=None if suffix == ".ply" else "scene", process=False)
+        with path.open("rb") as f:
+            if suffix == ".obj":
+                loaded = trimesh.load(f, file_type="obj", resolver=resolver, force="scene", split_objects=True,
+                                      split_groups=True, group_material=False, process=False)
+            else:
+                loaded = trimesh.load(f, file_type=suffix[1:], resolver=resolver,
+                                      force=None if suffix == ".ply" else "scene", process=False)
+    except SceneError:
+        raise
+    except MemoryError:
+        raise SceneError(f"{path} does not fit in memory; decimate it or use a machine with more memory") from None
     except Exception as e:  # trimesh raises many types for broken files
-        raise SceneError(f"cannot read {path}: {type(e).__name__}: {e}") from None
+        cause = " ".join(f"{type(e).__name__}: {e}".split())[:200]
+        raise SceneError(f"cannot read {path} as {suffix[1:].upper()} ({cause}); is it a complete, valid "
+                         f"{suffix[1:].upper()} file?") from None
     geoms = list(loaded.geometry.values()) if isinstance(loaded, trimesh.Scene) else [loaded]
     for g in geoms:
         v = getattr(g, "vertices", None)
@@ -119,7 +147,8 @@ def _scene_to_raw(sc: trimesh.Scene) -> dict:
         fpart.append(labels + len(solid))
         solid.extend(closed.tolist())
     if not faces:
-        raise SceneError("the file holds no triangles")
+        raise SceneError("the file holds no triangles (a point cloud? give it as .xyz, .pts, .npy or a PLY "
+                         "without faces)")
     return dict(vertices=np.concatenate(verts), faces=np.concatenate(faces), rgb=np.concatenate(rgb),
                 uv=np.concatenate(uvs) if textures else None,
                 tex=np.concatenate(ftex) if textures else None, textures=tuple(textures),

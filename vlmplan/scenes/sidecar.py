@@ -31,27 +31,97 @@ UP_TO_Z = {
 }
 
 
+SIDECAR_KEYS = ("up", "units", "objects", "requests", "medium", "flight_bounds", "home", "water_level", "description")
+OBJECT_KEYS = ("aliases", "front", "bounds")
+
+
 def read_sidecar(path: Path, default_up: str) -> dict:
+    """The sidecar at ``path`` (defaults when there is none), every key checked: SceneError naming
+    the file, the key, what it must be and what it holds."""
     side = {"up": default_up, "units": "m", "objects": None, "requests": []}
     if not path.exists():
         return side
     try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise SceneError(f"sidecar {path} is not valid JSON: {e}") from None
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise SceneError(f"sidecar {path} is not UTF-8 text (byte {e.start}); save it as UTF-8 JSON") from None
+    except (ValueError, RecursionError) as e:
+        raise SceneError(f"sidecar {path} is not valid JSON: {str(e)[:160]}") from None
+    except OSError as e:
+        raise SceneError(f"cannot read sidecar {path}: {e.strerror or e}") from None
     if not isinstance(data, dict):
         raise SceneError(f"sidecar {path} must hold a JSON object")
-    unknown = set(data) - {"up", "units", "objects", "requests", "medium", "flight_bounds", "home",
-                           "water_level", "description"}
+    unknown = set(data) - set(SIDECAR_KEYS)
     if unknown:
-        raise SceneError(f"sidecar {path}: unknown keys {sorted(unknown)}; valid: up, units, objects, "
-                         "requests, medium, flight_bounds, home, water_level, description")
+        raise SceneError(f"sidecar {path}: unknown keys {sorted(unknown)}; valid: {', '.join(SIDECAR_KEYS)}")
     side.update(data)
     if side["up"] not in UP_TO_Z:
         raise SceneError(f"sidecar {path}: up must be one of x, y, z (got {side['up']!r})")
     if side["units"] not in UNITS_TO_M:
-        raise SceneError(f"sidecar {path}: units must be one of {', '.join(UNITS_TO_M)}")
+        raise SceneError(f"sidecar {path}: units must be one of {', '.join(UNITS_TO_M)} (got {side['units']!r})")
+    _check_values(path, side)
     return side
+
+
+def _bad(path: Path, key: str, must: str, got) -> SceneError:
+    return SceneError(f"sidecar {path}: {key} must be {must}, got {json.dumps(got)[:80]}")
+
+
+def _vector(value, n: int = 3) -> bool:
+    return (isinstance(value, list) and len(value) == n
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in value))
+
+
+def _box(value) -> bool:
+    return (isinstance(value, list) and len(value) == 2 and all(_vector(c) for c in value)
+            and all(a != b for a, b in zip(*value)))
+
+
+def _strings(value) -> bool:
+    return isinstance(value, list) and all(isinstance(v, str) and v.strip() for v in value)
+
+
+def _check_values(path: Path, side: dict) -> None:
+    req = side.get("requests")
+    if not _strings(req if req is not None else []):
+        raise _bad(path, "requests", "a list of request sentences", req)
+    if side.get("medium", "air") not in ("air", "water"):
+        raise _bad(path, "medium", "'air' or 'water'", side.get("medium"))
+    if side.get("flight_bounds") is not None and not _box(side["flight_bounds"]):
+        raise _bad(path, "flight_bounds", "two opposite corners [[x, y, z], [x, y, z]] of a box with volume",
+                   side["flight_bounds"])
+    if side.get("home") is not None and not _vector(side["home"]):
+        raise _bad(path, "home", "[x, y, z] (numbers)", side["home"])
+    wl = side.get("water_level")
+    if wl is not None and not (isinstance(wl, (int, float)) and not isinstance(wl, bool) and np.isfinite(wl)):
+        raise _bad(path, "water_level", "a number (the water surface's up coordinate)", wl)
+    if not isinstance(side.get("description", ""), str):
+        raise _bad(path, "description", "text", side.get("description"))
+    objects = side.get("objects")
+    if objects is None:
+        return
+    if not isinstance(objects, dict):
+        raise _bad(path, "objects", "a mapping of object names to {aliases, front, bounds}", objects)
+    for name, spec in objects.items():
+        where = f"objects[{name!r}]"
+        if not name.strip():
+            raise _bad(path, "every object name", "non-empty", name)
+        if spec is None:
+            continue
+        if not isinstance(spec, dict):
+            raise _bad(path, where, "an object {aliases, front, bounds} (or null)", spec)
+        extra = set(spec) - set(OBJECT_KEYS)
+        if extra:
+            raise SceneError(f"sidecar {path}: {where} has unknown keys {sorted(extra)}; valid: {', '.join(OBJECT_KEYS)}")
+        if "aliases" in spec and not _strings(spec["aliases"]):
+            raise _bad(path, f"{where}.aliases", "a list of names", spec["aliases"])
+        front = spec.get("front")
+        if front is not None and not (_vector(front) and any(v != 0 for v in front)):
+            raise _bad(path, f"{where}.front", "a non-zero direction [x, y, z] (a front of zero length has no side)",
+                       front)
+        if "bounds" in spec and not _box(spec["bounds"]):
+            raise _bad(path, f"{where}.bounds", "[[x_min, y_min, z_min], [x_max, y_max, z_max]] with min < max",
+                       spec["bounds"])
 
 
 def raw_to_scene(name: str, raw: dict, side: dict, source: str) -> Scene:

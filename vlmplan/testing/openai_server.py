@@ -12,7 +12,7 @@ Behaviour per request: the next scripted :class:`Reply` from the queue (``push``
 "smart" default: a judge prompt (``POIs to judge from this point: [...]``) gets valid JSON for
 every asked POI (visible and relation_ok true, or what ``judge_rule`` says), an extraction prompt
 gets ``task`` as JSON. Every request is recorded (:attr:`requests`: path, headers, parsed body,
-arrival time; header names lower-case) and the peak number of requests in flight is :attr:`max_in_flight`.
+arrival time, and ``delivered`` once the whole reply was written; header names lower-case) and the peak number of requests in flight is :attr:`max_in_flight`.
 
 Reuse:
 
@@ -55,6 +55,8 @@ class Reply:
     """Raw response body, overriding everything else."""
     message: str = ""
     """Error message for non-200 replies."""
+    cut_after: int | None = None
+    """Send only this many bytes of the body (Content-Length still says all), then close."""
 
     @staticmethod
     def ok(content: str | None = None, prompt_tokens: int = 100, completion_tokens: int = 20,
@@ -78,6 +80,17 @@ class Reply:
     def malformed(content: str = "Sure! The box is clearly visible, yes.") -> Reply:
         return Reply(200, content)
 
+    @staticmethod
+    def not_json(body: bytes = b"<html><body>502 Bad Gateway</body></html>") -> Reply:
+        """HTTP 200 whose body is not JSON (a proxy's error page)."""
+        return Reply(200, body=body)
+
+    @staticmethod
+    def reset_mid_body(keep: int = 20) -> Reply:
+        """HTTP 200 that announces the whole body but sends only ``keep`` bytes, then drops the
+        connection (a connection reset mid-body)."""
+        return Reply(200, cut_after=keep)
+
 
 JudgeRule = Callable[[dict, dict], "tuple[bool, bool] | str"]
 """(asked POI {"name", "relation"}, request body) -> (visible, relation_ok), or a raw reply text."""
@@ -87,7 +100,7 @@ class FakeOpenAIServer:
     """See the module docstring. Thread-safe; start()/stop() or use as a context manager."""
 
     def __init__(self, judge_rule: JudgeRule | None = None, task: dict | None = None,
-                 delay: float = 0.0, api_key: str | None = None, model_name: str = "fake"):
+                 delay: float = 0.0, api_key: str | None = None, model_name: str | None = None):
         self.judge_rule = judge_rule
         self.task = task if task is not None else DEFAULT_TASK
         self.delay = delay
@@ -95,6 +108,7 @@ class FakeOpenAIServer:
         self.api_key = api_key
         """If set, requests without ``Authorization: Bearer <api_key>`` get 401."""
         self.model_name = model_name
+        """The model ``GET /models`` lists; None: an empty list (the server does not say)."""
         self.queue: deque[Reply] = deque()
         self.requests: list[dict] = []
         self.in_flight = 0
@@ -177,6 +191,7 @@ class FakeOpenAIServer:
                                   "body": body, "raw": raw, "time": time.monotonic()})
             self.in_flight += 1
             self.max_in_flight = max(self.max_in_flight, self.in_flight)
+            record = self.requests[-1]
             scripted = self.queue.popleft() if self.queue and raw is not None else None
         try:
             status, headers, payload = self._respond(h, body, scripted)
@@ -187,21 +202,30 @@ class FakeOpenAIServer:
                 for k, v in headers.items():
                     h.send_header(k, v)
                 h.end_headers()
+                if scripted is not None and scripted.cut_after is not None:
+                    h.wfile.write(payload[:scripted.cut_after])
+                    h.wfile.flush()
+                    h.close_connection = True
+                    h.connection.shutdown(2)  # drop it mid-body
+                    return
                 h.wfile.write(payload)
-            except (BrokenPipeError, ConnectionResetError):  # the client gave up (timeout)
+                h.wfile.flush()
+                record["delivered"] = True  # the whole reply left the server
+            except (BrokenPipeError, ConnectionResetError, OSError):  # the client gave up (timeout)
                 pass
         finally:
             with self._lock:
                 self.in_flight -= 1
 
     def _respond(self, h, body, reply: Reply | None) -> tuple[int, dict, bytes]:
-        if h.command == "GET":
-            if h.path.rstrip("/").endswith("/models"):
-                return 200, {}, json.dumps({"object": "list", "data": [
-                    {"id": self.model_name, "object": "model", "created": 0, "owned_by": "test"}]}).encode()
-            return 404, {}, _error("not found", "invalid_request_error")
         if self.api_key is not None and h.headers.get("Authorization") != f"Bearer {self.api_key}":
             return 401, {}, _error("Incorrect API key provided.", "invalid_request_error", "invalid_api_key")
+        if h.command == "GET":
+            if h.path.rstrip("/").endswith("/models"):
+                listed = [] if self.model_name is None else [self.model_name]
+                return 200, {}, json.dumps({"object": "list", "data": [
+                    {"id": m, "object": "model", "created": 0, "owned_by": "test"} for m in listed]}).encode()
+            return 404, {}, _error("not found", "invalid_request_error")
         if not h.path.rstrip("/").endswith("/chat/completions") or not isinstance(body, dict):
             return 404, {}, _error(f"unknown endpoint {h.path}", "invalid_request_error")
         reply = reply or Reply(delay=self.delay)
@@ -216,7 +240,7 @@ class FakeOpenAIServer:
         content = reply.content if reply.content is not None else self.smart_content(body)
         return 200, reply.headers, json.dumps({
             "id": f"chatcmpl-{len(self.requests)}", "object": "chat.completion", "created": int(time.time()),
-            "model": body.get("model", self.model_name),
+            "model": body.get("model", self.model_name or "fake"),
             "choices": [{"index": 0, "message": {"role": "assistant", "content": content},
                          "finish_reason": "stop"}],
             "usage": {"prompt_tokens": reply.prompt_tokens, "completion_tokens": reply.completion_tokens,

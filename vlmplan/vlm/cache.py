@@ -1,16 +1,29 @@
 """A disk cache of VLM replies, so nothing paid for is lost and interrupted runs resume.
 
 Key: backend id + prompt texts + image hashes (vlmplan.vlm.base.Prompt.key). One small JSON file
-per reply, written atomically as soon as the reply arrives, so a crash loses at most the calls in
-flight. ``export_transcript`` writes the entries of one backend as a replay transcript.
+per reply, written atomically (vlmplan.atomic) as soon as the reply arrives, so a crash loses at
+most the calls in flight. ``export_transcript`` writes the entries of one backend as a replay
+transcript.
+
+Faults, by design:
+
+* an entry that cannot be used (truncated, not JSON, not UTF-8, the wrong shape, another key's
+  content, a folder in its place, unreadable) is a miss, counted in :attr:`DiskCache.corrupt`:
+  the prompt is asked again and the entry rewritten; it is never a crash and never a 'yes';
+* entries are plain JSON, read with ``json.loads`` only: never unpickled or evaluated;
+* a write that fails (a full disk, a quota, a read-only folder) raises CacheError naming the
+  folder and the cause; the temporary file is removed and every entry already there stays
+  readable (a rerun with space, ``VLMPLAN_CACHE`` elsewhere or ``--no-cache`` goes on).
 """
 
 from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
+
+from ..atomic import TMP_PREFIX, check_writable, write_text
+from ..errors import CacheError, OutputError
 
 
 def default_cache_dir() -> Path:
@@ -26,39 +39,67 @@ class DiskCache:
         self.root = Path(root) if root is not None else default_cache_dir()
         self.hits = 0
         self.misses = 0
+        self.corrupt = 0
+        """Entries found but unusable (each also a miss)."""
 
     def _path(self, key: str) -> Path:
         return self.root / key[:2] / f"{key}.json"
 
+    def check(self) -> Path:
+        """CacheError unless the cache folder can be written (checked before a run's first call)."""
+        try:
+            return check_writable(self.root, "VLM cache folder")
+        except OutputError as e:
+            raise CacheError(f"{e} (set VLMPLAN_CACHE to another folder, or pass --no-cache)") from None
+
     def get(self, key: str) -> str | None:
+        """The cached reply for ``key``, or None (a miss) when there is none or it is unusable."""
         p = self._path(key)
         try:
-            data = json.loads(p.read_text())
-        except (FileNotFoundError, json.JSONDecodeError):
+            data = json.loads(p.read_bytes().decode("utf-8"))
+        except FileNotFoundError:
             self.misses += 1
             return None
+        except (OSError, ValueError, RecursionError):  # unreadable, a folder, not UTF-8, not JSON
+            return self._bad()
+        if not isinstance(data, dict) or data.get("key") != key or not isinstance(data.get("reply"), str):
+            return self._bad()
         self.hits += 1
         return data["reply"]
 
+    def _bad(self) -> None:
+        self.misses += 1
+        self.corrupt += 1
+        return None
+
     def put(self, key: str, reply: str, backend: str = "", kind: str = "", text: str = "") -> None:
-        p = self._path(key)
-        p.parent.mkdir(parents=True, exist_ok=True)
+        """Store one reply atomically; CacheError (the cache left as it was) if it cannot be written."""
         entry = {"key": key, "backend": backend, "kind": kind, "prompt_head": text[:200], "reply": reply}
-        fd, tmp = tempfile.mkstemp(dir=p.parent, suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            json.dump(entry, f)
-        os.replace(tmp, p)
+        try:
+            write_text(self._path(key), json.dumps(entry))
+        except OutputError as e:
+            cause = getattr(e, "cause", str(e))
+            raise CacheError(f"cannot write the VLM cache in {self.root}: {cause}; replies cached so far are "
+                             "kept and a rerun reuses them (free space, set VLMPLAN_CACHE to another folder, "
+                             "or pass --no-cache)") from None
 
     def __len__(self) -> int:
-        return sum(1 for _ in self.root.glob("*/*.json")) if self.root.exists() else 0
+        return sum(1 for _ in self._files())
 
-    def entries(self, backend: str | None = None):
+    def _files(self):
         if not self.root.exists():
             return
-        for p in sorted(self.root.glob("*/*.json")):
+        yield from (p for p in sorted(self.root.glob("*/*.json")) if not p.name.startswith(TMP_PREFIX))
+
+    def entries(self, backend: str | None = None):
+        """Every usable entry (of ``backend``), as dicts; unusable ones are skipped."""
+        for p in self._files():
             try:
-                e = json.loads(p.read_text())
-            except json.JSONDecodeError:
+                e = json.loads(p.read_bytes().decode("utf-8"))
+            except (OSError, ValueError, RecursionError):
+                continue
+            if not (isinstance(e, dict) and isinstance(e.get("key"), str) and isinstance(e.get("reply"), str)
+                    and p.stem == e["key"]):
                 continue
             if backend is None or e.get("backend") == backend:
                 yield e
@@ -70,10 +111,6 @@ class DiskCache:
 
 def write_transcript(path: str | Path, backend: str, entries, image_size: int = 512) -> Path:
     """Write a replay transcript: a header line, then one {key, kind, reply} per line."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w") as f:
-        f.write(json.dumps({"transcript": 1, "backend": backend, "image_size": int(image_size)}) + "\n")
-        for e in entries:
-            f.write(json.dumps({"key": e["key"], "kind": e.get("kind", ""), "reply": e["reply"]}) + "\n")
-    return path
+    lines = [json.dumps({"transcript": 1, "backend": backend, "image_size": int(image_size)})]
+    lines += [json.dumps({"key": e["key"], "kind": e.get("kind", ""), "reply": e["reply"]}) for e in entries]
+    return write_text(path, "\n".join(lines) + "\n")  # complete or absent

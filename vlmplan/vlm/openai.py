@@ -242,11 +242,11 @@ class OpenAIVLM(PromptedVLM):
                 user.append({"type": "image_url", "image_url": part})
         return [{"role": "system", "content": prompt.system}, {"role": "user", "content": user}]
 
-    def _client(self):
+    def _client(self, timeout_s: float | None = None):
         import openai
 
         return openai.AsyncOpenAI(api_key=self._key.reveal(), base_url=self.base_url, max_retries=0,
-                                  timeout=self.timeout_s)
+                                  timeout=self.timeout_s if timeout_s is None else timeout_s)
 
     async def _acomplete(self, client, prompt: Prompt) -> tuple[str, dict]:
         """One prompt through the API with retries (each counted in ``usage.api_retries``);
@@ -304,10 +304,10 @@ class OpenAIVLM(PromptedVLM):
 
     # ------------------------------------------------------------------ event loop
 
-    def _run(self, fn):
+    def _run(self, fn, timeout_s: float | None = None):
         """Run ``fn(client)`` (a coroutine function) on a private event loop with a fresh client."""
         async def main():
-            client = self._client()
+            client = self._client(timeout_s)
             try:
                 return await fn(client)
             finally:
@@ -320,6 +320,46 @@ class OpenAIVLM(PromptedVLM):
         # A loop already runs in this thread (Jupyter): run ours in a worker thread.
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="vlmplan-openai") as pool:
             return pool.submit(asyncio.run, main()).result()
+
+    # ------------------------------------------------------------------ checked before work
+
+    def check(self, timeout_s: float = 15.0) -> None:
+        """Before any render or paid call: the server answers, accepts the key and serves the model.
+
+        One free ``GET /models`` (no tokens). Raises ApiError for a refused connection, a timeout
+        or a rejected key, and VlmError when the server lists its models and this one is not
+        among them. A server without a model list (404, an empty list) passes.
+        """
+        import openai
+
+        async def listing(client):
+            page = await client.models.list()
+            return [getattr(m, "id", "") for m in getattr(page, "data", None) or []]
+
+        async def main(client):
+            return await asyncio.wait_for(listing(client), timeout=timeout_s)
+
+        try:
+            ids = self._run(main, timeout_s=min(self.timeout_s, timeout_s))
+        except (openai.AuthenticationError, openai.PermissionDeniedError) as e:
+            raise ApiError(f"{self._where()}: key rejected (HTTP {e.status_code}); check OPENAI_API_KEY "
+                           "or api_key= (an expired or revoked key is rejected too)") from None
+        except (openai.APITimeoutError, TimeoutError):
+            raise ApiError(f"{self._where()}: no answer within {min(self.timeout_s, timeout_s):g} s; is the "
+                           "server up? (check --base-url)") from None
+        except openai.APIConnectionError as e:
+            cause = e.__cause__ or e
+            raise ApiError(f"cannot reach {public_url(self.base_url)}: "
+                           f"{self._scrub(one_line(type(cause).__name__ + ': ' + str(cause), 160))}; "
+                           "is the server running? (check --base-url)") from None
+        except openai.APIStatusError:
+            return  # no model list here (404), or busy: the calls themselves will tell
+        except openai.OpenAIError:
+            return
+        if ids and self.model not in ids:
+            shown = ", ".join(ids[:8]) + (f", ... ({len(ids)} in all)" if len(ids) > 8 else "")
+            raise VlmError(f"{public_url(self.base_url)} does not serve model {self.model!r}; it serves: {shown} "
+                           f"(--vlm openai:<one of them>)")
 
     # ------------------------------------------------------------------ the call loop's hook
 
