@@ -19,47 +19,81 @@ from .types import Judgement
 _TRUE = {"yes", "y", "true", "t", "1", "visible", "satisfied", "ok", "correct"}
 _FALSE = {"no", "n", "false", "f", "0", "not visible", "invisible", "unsatisfied", "not satisfied", "incorrect"}
 _FENCE = re.compile(r"```(?:json|JSON)?\s*(.*?)```", re.S)
+MAX_REPLY_CHARS = 100_000
+"""Longer replies are refused unread (a judge reply is a few hundred characters; 1024 tokens at most)."""
+_MAX_CANDIDATES = 16
+"""Balanced {...} / [...] spans tried per opener before giving up (bounds the work on junk)."""
+_JSON_ERRORS = (ValueError, RecursionError)
+"""What json.loads raises on bad input: JSONDecodeError (a ValueError), ValueError for integers
+beyond Python's digit limit, RecursionError for very deep nesting."""
+
+
+def _loads(text: str):
+    """json.loads, but without NaN / Infinity (not JSON) and with only the errors of bad input."""
+    return json.loads(text, parse_constant=_no_constant)
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not JSON")
 
 
 def extract_json(text: str):
     """The first JSON object or array in ``text`` (fenced block, or the first balanced {...} or
-    [...], whichever opens first). An opener that is never closed means a truncated reply."""
+    [...], whichever opens first). An opener that is never closed means a truncated reply.
+    Anything else that is not JSON (giant numbers, NaN, nesting deeper than Python's recursion
+    limit, more than MAX_REPLY_CHARS characters) raises ReplyParseError, never another error."""
     if not isinstance(text, str) or not text.strip():
         raise ReplyParseError("empty reply", str(text))
+    if len(text) > MAX_REPLY_CHARS:
+        raise ReplyParseError(f"reply is {len(text):,} characters; a judge reply is at most "
+                              f"{MAX_REPLY_CHARS:,}", text)
     for block in _FENCE.findall(text):
         try:
-            return json.loads(block.strip())
-        except json.JSONDecodeError:
+            return _loads(block.strip())
+        except _JSON_ERRORS:
             continue
     pairs = sorted((("{", "}"), ("[", "]")), key=lambda oc: text.find(oc[0]) % (len(text) + 1))
     for opener, closer in pairs:  # a bare list is not mistaken for its first element
         start = text.find(opener)
-        while start != -1:
+        tries = 0
+        while start != -1 and tries < _MAX_CANDIDATES:
+            tries += 1
             end = _balanced_end(text, start, opener, closer)
             if end is None:  # never closed: truncated; its complete inner parts are no answer
                 raise ReplyParseError(f"truncated JSON in reply (an unclosed {opener!r})", text)
             try:
-                return json.loads(text[start:end + 1])
-            except json.JSONDecodeError:
+                return _loads(text[start:end + 1])
+            except _JSON_ERRORS:
                 start = text.find(opener, start + 1)
     raise ReplyParseError("no JSON object in reply", text)
 
 
+MAX_DEPTH = 64
+"""Deeper nesting is refused (a judge reply nests three levels)."""
+_SPECIAL = re.compile(r'[][{}"\\]')
+
+
 def _balanced_end(text: str, start: int, opener: str, closer: str) -> int | None:
-    depth, in_str, esc = 0, False, False
-    for i in range(start, len(text)):
-        c = text[i]
+    """Index of the bracket closing the one at ``start`` (strings and escapes respected), None if
+    it never closes; ReplyParseError beyond MAX_DEPTH. Jumps between special characters only."""
+    depth, in_str, esc, last = 0, False, False, -2
+    for m in _SPECIAL.finditer(text, start):
+        i, c = m.start(), m.group()
         if in_str:
-            if esc:
+            if esc and i == last + 1:
                 esc = False
             elif c == "\\":
-                esc = True
+                esc, last = True, i
             elif c == '"':
                 in_str = False
+            else:
+                esc = False
         elif c == '"':
-            in_str = True
+            in_str, esc = True, False
         elif c == opener:
             depth += 1
+            if depth > MAX_DEPTH:
+                raise ReplyParseError(f"JSON nested deeper than {MAX_DEPTH} levels in reply", text)
         elif c == closer:
             depth -= 1
             if depth == 0:
@@ -110,7 +144,10 @@ def parse_judge_reply(text: str, pois: Sequence[POI]) -> list[Judgement]:
         name = it.get("name", pois[0].name if len(pois) == 1 else None)
         if name is None:
             raise ReplyParseError("a POI answer has no 'name'", text)
-        by_name[_norm(name)] = it
+        key = _norm(name)
+        if key in by_name and by_name[key] != it:
+            raise ReplyParseError(f"reply answers POI {str(name)[:60]!r} twice, differently", text)
+        by_name[key] = it
     out = []
     for i, p in enumerate(pois):
         it = by_name.get(_norm(p.name))
@@ -158,7 +195,10 @@ def parse_box(value) -> tuple[float, float, float, float] | None:
         return None
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
         return None
-    b = [float(v) for v in value]
+    try:
+        b = [float(v) for v in value]
+    except OverflowError:  # an integer beyond any float
+        return None
     if not all(math.isfinite(v) for v in b):
         return None
     if max(b) > 1.0 and max(b) <= 1000.0 and min(b) >= 0.0:
@@ -189,5 +229,5 @@ def parse_task_reply(text: str) -> Task:
         data = data["task"]
     try:
         return Task.from_dict(data)
-    except TaskError as e:
-        raise ReplyParseError(f"extraction reply is not a task ({e})", text) from None
+    except (TaskError, TypeError, ValueError, RecursionError) as e:
+        raise ReplyParseError(f"extraction reply is not a task ({str(e)[:200]})", text) from None
