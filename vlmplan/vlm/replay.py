@@ -25,21 +25,8 @@ class ReplayVLM(PromptedVLM):
     def __init__(self, path: str | Path, on_parse_failure: OnParseFailure = "no"):
         super().__init__(on_parse_failure)
         self.path = Path(path)
-        if not self.path.exists():
-            raise VlmError(f"replay transcript not found: {self.path}")
-        lines = self.path.read_text().splitlines()
-        try:
-            header = json.loads(lines[0]) if lines else {}
-            entries = [json.loads(x) for x in lines[1:] if x.strip()]
-        except json.JSONDecodeError as e:
-            raise VlmError(f"replay transcript {self.path} is not JSON lines: {e}") from None
-        if header.get("transcript") != 1 or "backend" not in header:
-            raise VlmError(f"replay transcript {self.path} lacks its header line "
-                           '{"transcript": 1, "backend": ...}')
-        self.original = header["backend"]
-        self.answers = {e["key"]: e["reply"] for e in entries}
+        self.original, self.answers, self.image_size = read_transcript(self.path)
         self.spec = f"replay:{self.path}"
-        self.image_size = int(header.get("image_size", 512))
 
     @property
     def backend_id(self) -> str:
@@ -51,6 +38,52 @@ class ReplayVLM(PromptedVLM):
             lines = prompt.text.splitlines() or [""]
             # the line that names the query: the POIs asked, or the request to extract
             head = next((x for x in lines if x.startswith(("POIs to judge", "Now the real request"))), lines[-1])
-            raise ReplayMiss(f"transcript {self.path.name} has no answer for this {prompt.kind} query "
-                             f"(key {key[:12]}; {head[:120]})")
+            raise ReplayMiss(f"transcript {self.path.name} ({len(self.answers)} answers recorded by "
+                             f"{self.original}) has no answer for this {prompt.kind} query (key {key[:12]}; "
+                             f"{head[:120]}); replay with the scene, request or task, config and seed of the "
+                             "recorded run")
         return self.answers[key], {}
+
+
+def read_transcript(path: Path) -> tuple[str, dict[str, str], int]:
+    """(original backend id, {key: reply}, image size) from a transcript file; VlmError naming the
+    file, the line and what is wrong (missing, not UTF-8, not JSON lines, no header, an entry
+    without key or reply, a key answered twice differently). Plain JSON only: never evaluated."""
+    if not path.exists():
+        raise VlmError(f"replay transcript not found: {path}")
+    if path.is_dir():
+        raise VlmError(f"replay transcript {path} is a folder; give its transcript.jsonl")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise VlmError(f"replay transcript {path} is not UTF-8 text (byte {e.start}); was it edited?") from None
+    except OSError as e:
+        raise VlmError(f"cannot read replay transcript {path}: {e.strerror or e}") from None
+    lines = text.splitlines()
+    rows = []
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            rows.append((n, json.loads(line)))
+        except (ValueError, RecursionError):
+            cut = " (cut short: the recording was interrupted or the file truncated)" if n == len(lines) else ""
+            raise VlmError(f"replay transcript {path} is not JSON lines: line {n} is not JSON{cut}; record it "
+                           "again or delete that line") from None
+    header = rows[0][1] if rows else None
+    if not isinstance(header, dict) or header.get("transcript") != 1 or not isinstance(header.get("backend"), str):
+        raise VlmError(f"replay transcript {path} lacks its header line "
+                       '{"transcript": 1, "backend": ...} (is it a transcript written by vlmplan?)')
+    answers: dict[str, str] = {}
+    for n, e in rows[1:]:
+        if not (isinstance(e, dict) and isinstance(e.get("key"), str) and isinstance(e.get("reply"), str)):
+            raise VlmError(f"replay transcript {path} line {n} is not an entry "
+                           '{"key": ..., "kind": ..., "reply": ...}; was it edited?')
+        if answers.get(e["key"], e["reply"]) != e["reply"]:
+            raise VlmError(f"replay transcript {path} line {n} answers key {e['key'][:12]} again, differently; "
+                           "was it edited or concatenated from two runs?")
+        answers[e["key"]] = e["reply"]
+    size = header.get("image_size", 512)
+    if isinstance(size, bool) or not isinstance(size, int) or not 8 <= size <= 8192:
+        raise VlmError(f"replay transcript {path}: image_size must be a whole number of pixels, got {size!r}")
+    return header["backend"], answers, size
