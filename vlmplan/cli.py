@@ -1,4 +1,4 @@
-"""The `vlmplan` command: demo, plan, scenes, export, bench.
+"""The `vlmplan` command: demo, plan, scenes, export, bench, sft-data, sft-train.
 
 A user mistake prints one line on stderr and exits with status 2; it never shows a traceback.
 """
@@ -64,13 +64,20 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--scene", action="append", default=None, help="builtins: only these scenes (repeatable)")
     b.add_argument("--samples", type=int, default=None, help="builtins: roadmap samples (default 800)")
     b.add_argument("--out", default=None, help="builtins: also write the table as CSV here")
+
+    from .sft.commands import add_parsers as add_sft_parsers
+
+    add_sft_parsers(sub)  # sft-data, sft-train
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"demo": _demo, "plan": _plan, "scenes": _scenes, "export": _export, "bench": _bench}[args.command](args)
+        from .sft.commands import run_sft_data, run_sft_train
+
+        return {"demo": _demo, "plan": _plan, "scenes": _scenes, "export": _export, "bench": _bench,
+                "sft-data": run_sft_data, "sft-train": run_sft_train}[args.command](args)
     except VlmplanError as e:
         print(f"vlmplan: error: {e}", file=sys.stderr)
         return 2
