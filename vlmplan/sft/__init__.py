@@ -21,10 +21,12 @@ from __future__ import annotations
 
 from .data import PAPER_RELATIONS, SftDataConfig, SftRecord, generate_sft_data, points_per_relation, scene_records
 from .formats import FORMATS, hf_messages, openai_messages, prompt_parts, read_jsonl, write_records
+from .train import LANGUAGE_LORA_TARGETS, SftTrainConfig, train_lora
 from .manifest import (ADAPTER_MANIFEST, DATA_MANIFEST, ManifestError, TrainingOverlap, check_not_trained_on,
                        read_manifest, trained_scenes)
 
 __all__ = ["PAPER_RELATIONS", "SftDataConfig", "SftRecord", "generate_sft_data", "points_per_relation",
            "scene_records", "FORMATS", "hf_messages", "openai_messages", "prompt_parts", "read_jsonl",
            "write_records", "ADAPTER_MANIFEST", "DATA_MANIFEST", "ManifestError", "TrainingOverlap",
-           "check_not_trained_on", "read_manifest", "trained_scenes"]
+           "check_not_trained_on", "read_manifest", "trained_scenes",
+           "LANGUAGE_LORA_TARGETS", "SftTrainConfig", "train_lora"]

@@ -2,6 +2,11 @@
 
 ``make_vlm("hf:/models/Qwen2.5-VL-7B-Instruct", adapter="runs/sft/adapter", dtype="bfloat16")``
 
+**"This model with this adapter" as one spec:** ``hf:BASE_DIR+adapter=ADAPTER_DIR`` (the same
+as ``make_vlm("hf:BASE_DIR", adapter="ADAPTER_DIR")``), usable wherever a VLM spec is (``--vlm``,
+``plan(vlm=...)``, lists of judges to compare). The backend's ``spec`` is written in this form
+whenever an adapter is loaded, so results are labelled with base and adapter.
+
 * Weights come from a local directory only (a checkpoint saved with ``save_pretrained`` or a
   downloaded hub snapshot); nothing is fetched. A missing directory, a directory without a model,
   or missing torch / transformers / peft raise :class:`~vlmplan.errors.BackendUnavailable` with
@@ -43,6 +48,26 @@ from .hf_processor import image_only_processor_class, read_chat_template
 from .types import OnParseFailure, Prompt
 
 
+ADAPTER_SEP = "+adapter="
+"""Separates the base model directory from the adapter directory in an ``hf:`` spec."""
+
+
+def split_adapter_spec(arg: str) -> tuple[str, str | None]:
+    """('BASE_DIR', 'ADAPTER_DIR' or None) from the part of an ``hf:`` spec after the colon:
+    ``BASE_DIR+adapter=ADAPTER_DIR`` or ``BASE_DIR``. An empty side is a VlmError."""
+    base, sep, adapter = str(arg).partition(ADAPTER_SEP)
+    if not sep:
+        return base, None
+    if not base.strip() or not adapter.strip() or ADAPTER_SEP in adapter:
+        raise VlmError(f"hf: bad spec {'hf:' + str(arg)!r}; the form is hf:BASE_DIR or hf:BASE_DIR{ADAPTER_SEP}ADAPTER_DIR")
+    return base, adapter
+
+
+def adapter_spec(base: str, adapter: str | Path | None) -> str:
+    """The ``hf:`` spec of a base model directory with an optional adapter directory."""
+    return f"hf:{base}" + (f"{ADAPTER_SEP}{adapter}" if adapter else "")
+
+
 def _fingerprint(path: Path) -> str:
     """Size and mtime of a directory's weight files (so a retrained adapter in the same place does
     not reuse cached answers)."""
@@ -51,6 +76,26 @@ def _fingerprint(path: Path) -> str:
         st = f.stat()
         h.update(f"{f.name}:{st.st_size}:{st.st_mtime_ns}".encode())
     return h.hexdigest()[:12]
+
+
+def prompt_messages(prompt: Prompt) -> list[dict]:
+    """The chat messages of one prompt: a system turn, a user turn with the text then one image
+    placeholder per image (the layout SFT records are trained on, vlmplan.sft)."""
+    content = [{"type": "text", "text": prompt.text}] + [{"type": "image"} for _ in prompt.images]
+    messages = ([{"role": "system", "content": prompt.system}] if prompt.system else [])
+    messages.append({"role": "user", "content": content})
+    return messages
+
+
+def chat_text(tokenizer, chat_template: str, prompt: Prompt, answer: str | None = None) -> str:
+    """The chat-formatted text of one prompt with the assistant turn opened (as sent at
+    inference) or, with ``answer``, that text followed by the answer and the end of the turn
+    (as trained: the inference text is always its prefix)."""
+    text = tokenizer.apply_chat_template(prompt_messages(prompt), chat_template=chat_template, tokenize=False,
+                                         add_generation_prompt=True)
+    if answer is None:
+        return text
+    return text + answer + (tokenizer.eos_token or "")
 
 
 # --------------------------------------------------------------------------------------------
@@ -94,7 +139,12 @@ class HFVLM(PromptedVLM):
             valid = [n for n in inspect.signature(HFVLM.__init__).parameters if n not in ("self", "path", "unknown")]
             raise VlmError(f"hf: unknown option(s) {', '.join(sorted(unknown))}; valid: {', '.join(valid)}")
         self.reparse_retries = int(reparse_retries)
-        self.spec = f"hf:{path}"
+        path, spec_adapter = split_adapter_spec(path)
+        if spec_adapter is not None:
+            if adapter and Path(adapter).expanduser().resolve() != Path(spec_adapter).expanduser().resolve():
+                raise VlmError(f"hf: two adapters given ({spec_adapter} in the spec, {adapter} as adapter=); give one")
+            adapter = spec_adapter
+        self.spec = adapter_spec(path, adapter)
         self.path = model_dir(path, "hf", "pass a local Qwen2.5-VL checkpoint directory, e.g. "
                                           "hf:/models/Qwen2.5-VL-7B-Instruct")
         self.adapter = None
@@ -197,11 +247,7 @@ class HFVLM(PromptedVLM):
     def format_prompt(self, prompt: Prompt) -> str:
         """The chat-formatted text of one prompt (system turn, user turn with the text then one
         image placeholder per image, assistant turn opened)."""
-        content = [{"type": "text", "text": prompt.text}] + [{"type": "image"} for _ in prompt.images]
-        messages = ([{"role": "system", "content": prompt.system}] if prompt.system else [])
-        messages.append({"role": "user", "content": content})
-        return self.tokenizer.apply_chat_template(messages, chat_template=self.chat_template, tokenize=False,
-                                                  add_generation_prompt=True)
+        return chat_text(self.tokenizer, self.chat_template, prompt)
 
     def encode(self, prompts: Sequence[Prompt]):
         """Model inputs for a batch of prompts: left-padded input_ids / attention_mask,
