@@ -48,7 +48,8 @@ def add_parsers(sub) -> None:
 
 
 def run_sft_data(args) -> int:
-    from .data import SftDataConfig, generate_sft_data
+    from .data import SftDataConfig
+    from .generate import generate_sft_data
     from .formats import formats_of
 
     relations = tuple(r.strip() for r in args.relations.split(",") if r.strip())

@@ -14,7 +14,7 @@ A record's ``messages`` are the judge prompt the toolkit sends at inference
 (:func:`vlmplan.vlm.prompts.judge_calls` in the paper's ``per_poi`` mode: the same system text,
 the same user text, the same composite of the six views at ``image_size``), with the ground-truth
 answer as the assistant turn, in the reply format :func:`vlmplan.vlm.parse.parse_judge_reply`
-reads. :mod:`.formats` writes them as HF chat (what ``sft-train`` reads) or OpenAI vision
+reads. :mod:`.generate` runs it over scenes; :mod:`.formats` writes them as HF chat (what ``sft-train`` reads) or OpenAI vision
 fine-tuning JSONL; :mod:`.manifest` records the scenes, seeds and counts.
 """
 
@@ -235,45 +235,6 @@ def _relation_reason(poi: POI, p: np.ndarray, box: Box, cfg: RelationConfig) -> 
     return f"the drone is off to the side of the {name}'s front, beyond 45 degrees"
 
 
-def generate_sft_data(scenes: Sequence, out_dir, config: SftDataConfig = SftDataConfig(), fmt: str = "hf",
-                      progress: bool = True) -> dict:
-    """Records for every scene (names, paths or Scenes) written under ``out_dir``:
-    ``labels.jsonl``, the chosen formats (``hf.jsonl``, ``openai.jsonl``), ``images/`` and
-    ``manifest.json``; returns the manifest."""
-    from .. import __version__
-    from ..scenes import load_scene
-    from .formats import formats_of, write_records
-    from .manifest import DATA_MANIFEST, VERSION, write_json
-
-    formats_of(fmt)  # an unknown format fails before any rendering
-    loaded = [(s, s if hasattr(s, "objects") else load_scene(s)) for s in scenes]
-    for _, sc in loaded:
-        from ..eval.truth import require_annotated
-
-        require_annotated(sc, "sft-data (its labels)")
-    names = [sc.name for _, sc in loaded]
-    if len(set(names)) != len(names):
-        raise ValueError(f"scene names must differ (records are keyed by them): {', '.join(names)}")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    records, per_scene = [], []
-    for spec, sc in loaded:
-        recs, summary = scene_records(sc, out, config, progress)
-        records += recs
-        per_scene.append({**summary, "spec": spec if isinstance(spec, str) else sc.name})
-    files = write_records(records, out, fmt)
-    totals = {rel: {k: sum(s["relations"][rel][k] for s in per_scene) for k in ("records", "positive", "negative")}
-              for rel in config.relations}
-    manifest = {"version": VERSION, "kind": "vlmplan-sft-data", "vlmplan": __version__,
-                "scenes": per_scene, "seed": config.seed, "points": config.points,
-                "relations": list(config.relations), "render_size": config.render_size,
-                "image_size": config.image_size, "mode": "per_poi", "cross_relations": config.cross_relations,
-                "files": files, "records": len(records), "datapoints": sum(s["datapoints"] for s in per_scene),
-                "images": 6 * sum(s["datapoints"] for s in per_scene), "counts": totals}
-    write_json(out / DATA_MANIFEST, manifest)
-    return manifest
-
-
 def _summary(scene, items, records: Sequence[SftRecord], kept: Sequence[SftRecord], relations) -> dict:
     per = {}
     for rel in relations:
@@ -294,4 +255,4 @@ def _progress(total: int, enabled: bool, desc: str):
 
 
 __all__ = ["PAPER_RELATIONS", "SftDataConfig", "SftRecord", "points_per_relation", "scene_records", "balance",
-           "answer_json", "generate_sft_data"]
+           "answer_json"]

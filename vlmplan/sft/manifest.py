@@ -97,8 +97,10 @@ def adapter_dir_of(vlm_spec_or_adapter_dir) -> Path | None:
         from ..vlm.hf import split_adapter_spec
 
         return None if (ad := split_adapter_spec(s[3:])[1]) is None else Path(ad)
-    prefix = s.partition(":")[0]
-    if ":" in s and prefix in ("oracle", "sim", "openai", "replay"):
+    from ..vlm import _REGISTRY
+
+    prefix, colon, _ = s.partition(":")
+    if s in _REGISTRY or (colon and prefix in _REGISTRY):  # another backend: no adapter to check
         return None
     return Path(s)
 
