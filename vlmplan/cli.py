@@ -1,4 +1,4 @@
-"""The `vlmplan` command: demo, plan, scenes, export, bench.
+"""The `vlmplan` command: demo, plan, scenes, export, bench, sft-data, sft-train.
 
 Failure is designed (docs/errors.md): a user mistake, a bad file, a refused key or a full disk
 prints **one line** on stderr, ``vlmplan: error: <what is wrong; what would be right>``, and exits
@@ -113,12 +113,17 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--segmenter", help="soak: segmenter spec (default: the judge's)")
     b.add_argument("--replan-every", type=_count, default=None,
                    help="soak: replan every k-th plan and compare plan.json (default 1: all)")
+
+    from .sft.commands import add_parsers as add_sft_parsers
+
+    add_sft_parsers(sub)  # sft-data, sft-train
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    commands = {"demo": _demo, "plan": _plan, "scenes": _scenes, "export": _export, "bench": _bench}
+    commands = {"demo": _demo, "plan": _plan, "scenes": _scenes, "export": _export, "bench": _bench,
+                "sft-data": _sft_data, "sft-train": _sft_train}
     records: list[logging.LogRecord] = []
     handler = _Collect(records)
     root = logging.getLogger()
@@ -149,6 +154,18 @@ def main(argv: list[str] | None = None) -> int:
     for line in dict.fromkeys([*(str(w.message) for w in caught), *(r.getMessage() for r in records)]):
         print(f"vlmplan: warning: {_one_line(line)}", file=sys.stderr)
     return code
+
+
+def _sft_data(args) -> int:
+    from .sft.commands import run_sft_data
+
+    return run_sft_data(args)
+
+
+def _sft_train(args) -> int:
+    from .sft.commands import run_sft_train
+
+    return run_sft_train(args)
 
 
 class _Collect(logging.Handler):
