@@ -1,0 +1,183 @@
+"""Aggregating sweep rows into the paper's tables: CSV (one row per run), markdown (mean and
+standard deviation per variant, the paper's rows beside ours, ratios to a reference row) and a
+figure.
+
+Means are over the runs that finished (``status == ok``) and over the rows where a metric exists
+(CLIP needs local weights; ground-truth metrics need annotated objects); ``n`` says how many.
+Ratios are of means (``mean(variant) / mean(reference)``), for ours and for the paper's rows.
+The paper's numbers are copied from its Tables II and III; its distances are in its scenes'
+mesh units, so compare ratios, not raw distances.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+CSV_COLUMNS = ("scene", "request", "variant", "seed", "vlm", "status", "error", "kappa", "jerk", "steps", "distance",
+               "duration", "clip", "vlm_calls", "poi_coverage", "relation_satisfaction", "coverage_roadmap",
+               "seconds", "judge_image_size")
+SUMMARY_METRICS = ("kappa", "jerk", "steps", "distance", "duration", "clip", "vlm_calls", "poi_coverage",
+                   "relation_satisfaction", "seconds")
+LABELS = {"kappa": "κ (1/m)", "jerk": "J", "steps": "steps", "distance": "distance (m)", "duration": "duration (s)",
+          "clip": "CLIP", "vlm_calls": "VLM calls", "poi_coverage": "POI coverage",
+          "relation_satisfaction": "relation sat.", "seconds": "seconds"}
+
+TABLE_II = {  # paper Table II (CLIP: the ViT-B/16 figure, as Table III's "Ours")
+    "full": {"kappa": 0.39, "jerk": 0.0036, "steps": 26.75, "distance": 2612.85, "clip": 0.2959},
+    "no_smoothing": {"kappa": 0.43, "jerk": 0.0053, "steps": 26.75, "distance": 2748.30, "clip": 0.2897},
+    "no_simplify_no_smoothing": {"kappa": 0.46, "jerk": 0.0102, "steps": 37.67, "distance": 3825.60, "clip": 0.2814},
+    "low_resolution": {"kappa": 0.40, "jerk": 0.0042, "steps": 28.10, "distance": 2668.40, "clip": 0.2931},
+}
+TABLE_III = {  # paper Table III (CLIP ViT-B/16); greedy has no paper row (LM-Nav is not a greedy router)
+    "oracle-waypoints": {"kappa": 0.3728, "steps": 24.00, "distance": 2448.63, "clip": 0.2984},
+    "prm-vlm": {"kappa": 0.4834, "steps": 488.25, "distance": 47192.89, "clip": 0.2716},
+    "ours": {"kappa": 0.3865, "steps": 26.75, "distance": 2612.85, "clip": 0.2959},
+}
+PAPER_NAMES = {"full": "Ours", "no_smoothing": "-Smoothness", "no_simplify_no_smoothing": "-Simplify-Smoothness",
+               "low_resolution": "-Low Resolution", "oracle-waypoints": "Oracle", "prm-vlm": "PRM+VLM", "ours": "Ours"}
+TABLES = {"ablation": (TABLE_II, "full"), "baselines": (TABLE_III, "ours")}
+
+
+def to_csv(rows: Sequence[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, CSV_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: _csv_cell(r.get(k)) for k in CSV_COLUMNS})
+    return buf.getvalue()
+
+
+def _csv_cell(v):
+    return "" if v is None else (f"{v:.6g}" if isinstance(v, float) else v)
+
+
+def _values(rows, variant: str, metric: str) -> np.ndarray:
+    vals = [r.get(metric) for r in rows if r.get("variant") == variant and r.get("status") == "ok"]
+    return np.array([float(v) for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v))])
+
+
+def summarize(rows: Sequence[dict], variants: Sequence[str] | None = None,
+              metrics: Sequence[str] = SUMMARY_METRICS) -> dict[str, dict]:
+    """Per variant: ``runs``, ``ok``, ``failed`` and per metric ``{"mean", "sd", "n"}`` over the
+    finished runs (sd with ddof=1; NaN with fewer than two values)."""
+    variants = list(variants) if variants is not None else list(dict.fromkeys(r["variant"] for r in rows))
+    out = {}
+    for v in variants:
+        mine = [r for r in rows if r.get("variant") == v]
+        entry = {"runs": len(mine), "ok": sum(r.get("status") == "ok" for r in mine),
+                 "failed": sum(r.get("status") != "ok" for r in mine)}
+        for m in metrics:
+            x = _values(rows, v, m)
+            entry[m] = {"mean": float(x.mean()) if x.size else float("nan"),
+                        "sd": float(x.std(ddof=1)) if x.size > 1 else float("nan"), "n": int(x.size)}
+        out[v] = entry
+    return out
+
+
+def ratios(summary: dict[str, dict], reference: str, metrics: Sequence[str] = ("kappa", "steps", "distance")) -> dict:
+    """Per variant and metric: mean(variant) / mean(reference) (NaN where undefined)."""
+    ref = summary.get(reference)
+    out = {}
+    for v, e in summary.items():
+        out[v] = {m: _ratio(e[m]["mean"], ref[m]["mean"] if ref else float("nan")) for m in metrics}
+    return out
+
+
+def paper_ratios(table: dict[str, dict], reference: str, metrics=("kappa", "steps", "distance")) -> dict:
+    return {v: {m: _ratio(row.get(m, float("nan")), table[reference].get(m, float("nan"))) for m in metrics}
+            for v, row in table.items()}
+
+
+def _ratio(a: float, b: float) -> float:
+    return float(a / b) if b and np.isfinite(a) and np.isfinite(b) else float("nan")
+
+
+def _fmt(x: float, sd: float | None = None) -> str:
+    if x is None or not np.isfinite(x):
+        return "–"
+    digits = 4 if abs(x) < 1 else (2 if abs(x) < 1000 else 1)
+    s = f"{x:.{digits}f}"
+    if sd is not None and np.isfinite(sd):
+        s += f" ± {sd:.{digits}f}"
+    return s
+
+
+def to_markdown(rows: Sequence[dict], name: str, variants: Sequence[str], vlm: str = "") -> str:
+    """The table's markdown: ours (mean ± sd per variant), the paper's rows, ratios, failures."""
+    table, reference = TABLES[name]
+    summ = summarize(rows, variants)
+    scenes = sorted({r["scene"] for r in rows})
+    requests = sorted({(r["scene"], r["request"]) for r in rows})
+    seeds = sorted({r["seed"] for r in rows})
+    lines = [f"## {'Table II: ablations' if name == 'ablation' else 'Table III: baselines'} (judge `{vlm}`)", "",
+             f"Ours: mean ± sd over finished runs; {len(scenes)} scene(s) ({', '.join(scenes)}), "
+             f"{len(requests)} request(s), {len(seeds)} seed(s) per variant.", ""]
+    cols = [m for m in SUMMARY_METRICS if any(summ[v][m]["n"] for v in summ)]
+    lines.append("| variant | runs ok | " + " | ".join(LABELS[m] for m in cols) + " |")
+    lines.append("|---|---|" + "---|" * len(cols))
+    for v, e in summ.items():
+        lines.append(f"| {v} | {e['ok']}/{e['runs']} | " +
+                     " | ".join(_fmt(e[m]["mean"], e[m]["sd"]) for m in cols) + " |")
+    pcols = [m for m in ("kappa", "jerk", "steps", "distance", "clip") if any(m in r for r in table.values())]
+    lines += ["", "The paper's rows (its scenes, mesh units; GPT-4o):", "",
+              "| variant | paper row | " + " | ".join(LABELS[m] for m in pcols) + " |",
+              "|---|---|" + "---|" * len(pcols)]
+    for v in variants:
+        if v in table:
+            lines.append(f"| {v} | {PAPER_NAMES.get(v, v)} | " +
+                         " | ".join(_fmt(table[v].get(m, float("nan"))) for m in pcols) + " |")
+    if reference in summ:
+        ours, paper = ratios(summ, reference), paper_ratios(table, reference)
+        rm = ("kappa", "steps", "distance")
+        lines += ["", f"Ratio of means to `{reference}` (ours / the paper's):", "",
+                  "| variant | " + " | ".join(LABELS[m] for m in rm) + " |", "|---|" + "---|" * len(rm)]
+        for v in summ:
+            lines.append(f"| {v} | " + " | ".join(
+                f"{_fmt(ours[v][m])} / {_fmt(paper.get(v, {}).get(m, float('nan')))}" for m in rm) + " |")
+    failed = [r for r in rows if r.get("status") != "ok"]
+    if failed:
+        lines += ["", f"Failed runs ({len(failed)}):", ""]
+        lines += [f"- {r['scene']}/{r['request']}/{r['variant']}/{r['seed']}: {r.get('error', '')}" for r in failed]
+    if vlm == "oracle" or vlm.startswith("sim:"):
+        lines += ["", f"Judge `{vlm}`: ground truth{' with simulated errors' if vlm.startswith('sim:') else ''}, "
+                  "not a real VLM."]
+    return "\n".join(lines) + "\n"
+
+
+def figure(rows: Sequence[dict], variants: Sequence[str], path: str | Path,
+           metrics: Sequence[str] = ("kappa", "jerk", "steps", "distance")) -> Path:
+    """Bars of mean ± sd per variant, one panel per metric."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    summ = summarize(rows, variants, metrics)
+    fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics), 3.2))
+    for ax, m in zip(np.atleast_1d(axes), metrics):
+        means = [summ[v][m]["mean"] for v in variants]
+        sds = [np.nan_to_num(summ[v][m]["sd"]) for v in variants]
+        ax.bar(range(len(variants)), np.nan_to_num(means), yerr=sds, color="tab:blue", alpha=0.8, capsize=3)
+        ax.set_xticks(range(len(variants)), [v.replace("_", "\n") for v in variants], fontsize=7)
+        ax.set_title(LABELS[m])
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_tables(rows: Sequence[dict], out: str | Path, name: str, variants: Sequence[str], vlm: str = "") -> dict:
+    """``out/<name>.csv``, ``.md`` and ``.png``; returns the summary."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{name}.csv").write_text(to_csv(rows))
+    (out / f"{name}.md").write_text(to_markdown(rows, name, variants, vlm))
+    figure(rows, variants, out / f"{name}.png")
+    return summarize(rows, variants)
