@@ -73,13 +73,16 @@ def extract_task(vlm: VLM, request: str | None, task: Task | None, scene: Scene)
 
 def plan(scene: Scene | str, request: str | None = None, task: Task | None = None, vlm: VLM | str = "oracle",
          config: PlanConfig = PlanConfig(), seed: int = 0, progress: bool = True,
-         segmenter: Segmenter | str | None = None, **vlm_options) -> Plan:
+         segmenter: Segmenter | str | None = None, select=None, **vlm_options) -> Plan:
     """Plan an inspection flight for ``request`` (or a ready ``task``) in ``scene``.
 
     vlm: a backend spec or instance (vlmplan.vlm); vlm_options go to make_vlm. segmenter: a spec
     or instance (vlmplan.segment); by default ``ground-truth`` for the oracle and sim judges and
     ``groundedsam`` (its weights must be on disk) for real ones. By default the flight takes off
     from and lands at the scene's home when it has one (``config.start`` / ``config.end``).
+    select: optional ``select(scene, perception) -> perception`` applied after Stage I, before
+    routing; the planner never sets it (evaluation baselines do, e.g. vlmplan.eval.baselines'
+    oracle-waypoints, which keeps one ground-truth viewpoint per POI as a user would choose).
     """
     timings: dict[str, float] = {}
     scene = load_scene(scene) if isinstance(scene, str) else scene
@@ -100,6 +103,8 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         if config.refine_rounds > 0:
             roadmap, perception = refine(scene, roadmap, perception, vlm, config.perceive, config.refine_rounds,
                                          segmenter=segmenter, request=request, progress=progress, seed=seed)
+        if select is not None:
+            perception = select(scene, perception)
         for p, cs in zip(task.pois, perception.candidates):
             if not cs:
                 raise NoCandidates(p.name, p.relation, roadmap.n)

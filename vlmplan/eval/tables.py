@@ -95,7 +95,7 @@ def paper_ratios(table: dict[str, dict], reference: str, metrics=("kappa", "step
 
 
 def _ratio(a: float, b: float) -> float:
-    return float(a / b) if b and np.isfinite(a) and np.isfinite(b) else float("nan")
+    return float(a / b) if np.isfinite(a) and np.isfinite(b) and abs(b) > 1e-9 else float("nan")
 
 
 def _fmt(x: float, sd: float | None = None) -> str:
