@@ -1,4 +1,4 @@
-"""The `vlmplan` command: demo, plan, scenes, export, bench.
+"""The `vlmplan` command: demo, plan, scenes, export, bench, winrate, ablate, baselines.
 
 A user mistake prints one line on stderr and exits with status 2; it never shows a traceback.
 """
@@ -64,13 +64,57 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--scene", action="append", default=None, help="builtins: only these scenes (repeatable)")
     b.add_argument("--samples", type=int, default=None, help="builtins: roadmap samples (default 800)")
     b.add_argument("--out", default=None, help="builtins: also write the table as CSV here")
+    _eval_parsers(sub)
     return p
+
+
+def _eval_parsers(sub) -> None:
+    """winrate (Table I), ablate (Table II), baselines (Table III): resumable sweeps (vlmplan.eval)."""
+    helps = {"winrate": "Table I: spatial-relation win rate of judges on the labelled protocol",
+             "ablate": "Table II: ablation sweep (one plan per scene x request x variant x seed)",
+             "baselines": "Table III: oracle-waypoints, prm-vlm, greedy and ours"}
+    for name, text in helps.items():
+        c = sub.add_parser(name, help=text, description=text + "; rerun with the same --out to resume")
+        c.add_argument("--vlm", action="append", required=True, help="judge spec (repeatable for winrate)")
+        c.add_argument("--scene", action="append", required=True, help="built-in name or mesh path (repeatable)")
+        c.add_argument("--out", required=True, help="output directory")
+        c.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool or Ray")
+        c.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+        c.add_argument("--address", help="Ray cluster address (default: a local instance)")
+        c.add_argument("--cache", help="disk cache directory for prompted judges' replies (default $VLMPLAN_CACHE)")
+        if name == "winrate":
+            c.add_argument("--samples", type=int, default=35, help="samplings per relation and scene (paper: 35)")
+            c.add_argument("--seed", type=int, default=0, help="protocol and judge seed")
+            c.add_argument("--render-size", type=int, default=256, help="pixels a side of each view")
+            c.add_argument("--extraction", type=int, default=20,
+                           help="generated requests per scene for the POI-extraction check (0: skip)")
+            continue
+        g = c.add_mutually_exclusive_group()
+        g.add_argument("--task", help="a task file (JSON/YAML) instead of the scene's built-in requests")
+        g.add_argument("--requests", type=int, help="N requests generated from the scene's annotated objects")
+        c.add_argument("--seeds", type=int, default=1, help="seeds 0..K-1 per request (default 1)")
+        c.add_argument("--samples", type=int, help="roadmap samples (default 800)")
+        c.add_argument("--config", help="a PlanConfig file (JSON or YAML)")
+        c.add_argument("--segmenter", help="segmenter spec (default: the judge's)")
+        if name == "ablate":
+            c.add_argument("--variants", default="full,no_smoothing,no_simplify_no_smoothing,low_resolution",
+                           help="comma-separated: full, no_smoothing, no_simplify_no_smoothing, low_resolution, paper_mode")
+        else:
+            c.add_argument("--methods", default="oracle-waypoints,prm-vlm,greedy,ours",
+                           help="comma-separated: oracle-waypoints, prm-vlm, greedy, ours")
+
+
+def _eval_command(args) -> int:
+    from .eval.commands import COMMANDS
+
+    return COMMANDS[args.command](args)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"demo": _demo, "plan": _plan, "scenes": _scenes, "export": _export, "bench": _bench}[args.command](args)
+        return {"demo": _demo, "plan": _plan, "scenes": _scenes, "export": _export, "bench": _bench,
+                "winrate": _eval_command, "ablate": _eval_command, "baselines": _eval_command}[args.command](args)
     except VlmplanError as e:
         print(f"vlmplan: error: {e}", file=sys.stderr)
         return 2
