@@ -6,7 +6,12 @@ data comes from here, and every relation is decided by :mod:`vlmplan.relations` 
 
 * :mod:`.truth`: visibility, relation and apparent size of an annotated object from a viewpoint;
 * :mod:`.protocol`: the Table I protocol, balanced labelled (viewpoint, object, relation) samplings;
-* :mod:`.judges`: a judge's answers on the protocol and its win rates (Table I).
+* :mod:`.judges`: a judge's answers on the protocol and its win rates (Table I);
+* the paper's tables as resumable sweeps (imported on use, not here): :mod:`.sweep` (runs,
+  local / Ray executors, resume), :mod:`.winrate` (Table I), :mod:`.ablate` (Table II),
+  :mod:`.baselines` (Table III), :mod:`.tables` (aggregation, CSV / markdown / figures),
+  :mod:`.requests` (generated requests), :mod:`.extraction` (the POI-extraction check),
+  :mod:`.commands` (the CLI subcommands).
 """
 
 from __future__ import annotations
