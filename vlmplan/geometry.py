@@ -119,15 +119,22 @@ class Collider:
         self._part_solid = np.asarray(solid, bool)
 
     # ---- rays ------------------------------------------------------------------------------
-    def first_hit(self, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Face id (n,) int (-1 = miss) and ray parameter t (n,) (inf = miss) of the first hit.
+    def first_hit(self, origins: np.ndarray, directions: np.ndarray, barycentric: bool = False):
+        """Face id (n,) int (-1 = miss) and ray parameter t (n,) (inf = miss) of the first hit;
+        with ``barycentric``, also embree's (u, v) (n,) each: the hit is (1-u-v) v0 + u v1 + v v2.
 
         directions need not be unit; t is in units of |direction|.
         """
         o = np.ascontiguousarray(origins, dtype=np.float64)
         d = np.ascontiguousarray(directions, dtype=np.float64)
         # embree needs no unit directions: skip trimesh's normalising copy (a third of the time)
-        tri = np.asarray(self.intersector._scene.run(o, d), dtype=np.int64)
+        if barycentric:
+            res = self.intersector._scene.run(o, d, output=1)
+            tri = np.asarray(res["primID"], dtype=np.int64)
+            tri[np.asarray(res["geomID"]) < 0] = -1
+            uv = (np.asarray(res["u"], np.float64), np.asarray(res["v"], np.float64))
+        else:
+            tri = np.asarray(self.intersector._scene.run(o, d), dtype=np.int64)
         t = np.full(len(o), np.inf)
         hit = tri >= 0
         if hit.any():
@@ -138,7 +145,7 @@ class Collider:
             with np.errstate(divide="ignore", invalid="ignore"):
                 th = np.einsum("ij,ij->i", n, v0 - o[hit]) / denom
             t[hit] = np.where(np.isfinite(th), np.maximum(th, 0.0), 0.0)
-        return tri, t
+        return (tri, t, uv) if barycentric else (tri, t)
 
     @cached_property
     def face_normals_raw(self) -> np.ndarray:

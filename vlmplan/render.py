@@ -75,10 +75,10 @@ class Camera:
         return np.array([[f, 0, self.width / 2], [0, f, self.height / 2], [0, 0, 1]])
 
     def ray_directions(self) -> np.ndarray:
-        """(H*W, 3) world-frame ray directions through pixel centres, with camera-z component 1."""
-        d = _camera_rays(self.width, self.height, float(self.fov_y_deg))
-        R = self.T_world_cam[:3, :3]
-        return d[:, 0:1] * R[:, 0] + d[:, 1:2] * R[:, 1] + d[:, 2:3] * R[:, 2]
+        """(H*W, 3) world-frame ray directions through pixel centres, with camera-z component 1
+        (read-only; cached per orientation, so the six axis views cost nothing after the first)."""
+        R = np.ascontiguousarray(self.T_world_cam[:3, :3], float)
+        return _world_rays(self.width, self.height, float(self.fov_y_deg), R.tobytes())
 
     def pixel_ray(self, u: float, v: float) -> np.ndarray:
         """(3,) unit world direction through pixel (u, v) (pixel coordinates, not centres)."""
@@ -104,6 +104,15 @@ def _camera_rays(width: int, height: int, fov_y_deg: float) -> np.ndarray:
     d = np.stack([(u - width / 2) / f, (v - height / 2) / f, np.ones_like(u)], -1).reshape(-1, 3)
     d.setflags(write=False)
     return d
+
+
+@lru_cache(maxsize=32)
+def _world_rays(width: int, height: int, fov_y_deg: float, R_bytes: bytes) -> np.ndarray:
+    d = _camera_rays(width, height, fov_y_deg)
+    R = np.frombuffer(R_bytes, float).reshape(3, 3)
+    out = d[:, 0:1] * R[:, 0] + d[:, 1:2] * R[:, 1] + d[:, 2:3] * R[:, 2]
+    out.setflags(write=False)
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,18 +143,18 @@ def render_many(scene: Scene, cameras: Sequence[Camera], names: Sequence[str] | 
     col = collider(scene)
     dirs = np.concatenate([c.ray_directions() for c in cameras])
     origins = np.concatenate([np.broadcast_to(c.position, (c.width * c.height, 3)) for c in cameras])
-    tri, t = col.first_hit(origins, dirs)
+    tri, t, uv = col.first_hit(origins, dirs, barycentric=True)
     hit = tri >= 0
     rgb = np.empty((len(tri), 3), np.float32)
     miss = ~hit
     if miss.any():
-        rgb[miss] = _background(scene, dirs[miss])
+        rgb[miss] = np.concatenate([_background_of(scene, c) for c in cameras])[miss]
     if hit.any():
         f = tri[hit]
         dh = dirs[hit]
         th = t[hit]
-        pts = origins[hit] + th[:, None] * dh
-        base = _surface_colour(scene, f, pts)
+        u, v = uv[0][hit], uv[1][hit]
+        base = _surface_colour(scene, f, None, np.stack([1.0 - u - v, u, v], 1))
         n = _unit_normals(scene, f)
         dnorm = np.linalg.norm(dh, axis=1)
         lam = np.abs(n @ _LIGHT)
@@ -198,7 +207,10 @@ def _unit_normals(scene: Scene, faces: np.ndarray) -> np.ndarray:
     return collider(scene).face_normals_unit[faces]
 
 
-def _surface_colour(scene: Scene, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
+def _surface_colour(scene: Scene, faces: np.ndarray, points: np.ndarray | None,
+                    barycentric: np.ndarray | None = None) -> np.ndarray:
+    """(n, 3) float32 colour of hits on ``faces`` at ``points`` (n, 3), or at the hits'
+    ``barycentric`` (n, 3) coordinates when the ray caster gave them."""
     out = scene.face_rgb[faces].astype(np.float32)  # (n, 3)
     if scene.face_texture is None:
         return out
@@ -209,7 +221,10 @@ def _surface_colour(scene: Scene, faces: np.ndarray, points: np.ndarray) -> np.n
     import trimesh
 
     ft = faces[textured]
-    bary = trimesh.triangles.points_to_barycentric(scene.vertices[scene.faces[ft]], points[textured])
+    if barycentric is not None:
+        bary = barycentric[textured]
+    else:
+        bary = trimesh.triangles.points_to_barycentric(scene.vertices[scene.faces[ft]], points[textured])
     uv = np.einsum("nk,nkd->nd", bary, scene.face_uv[ft])
     for k in np.unique(tex_id[textured]):
         sel = tex_id[textured] == k
@@ -222,6 +237,22 @@ def _surface_colour(scene: Scene, faces: np.ndarray, points: np.ndarray) -> np.n
         idx = np.flatnonzero(textured)[sel]
         out[idx] = img[row, col]
     return out
+
+
+def _background_of(scene: Scene, camera: Camera) -> np.ndarray:
+    """(H*W, 3) float32 background (sky, ground, water) of a camera; it depends only on the
+    ray directions, so it is cached per scene and orientation (read-only)."""
+    cache = scene.__dict__.setdefault("_background_cache", {})
+    key = (camera.width, camera.height, float(camera.fov_y_deg),
+           np.ascontiguousarray(camera.T_world_cam[:3, :3], float).tobytes())
+    bg = cache.get(key)
+    if bg is None:
+        if len(cache) >= 24:
+            cache.pop(next(iter(cache)))
+        bg = _background(scene, camera.ray_directions())
+        bg.setflags(write=False)
+        cache[key] = bg
+    return bg
 
 
 def _background(scene: Scene, dirs: np.ndarray) -> np.ndarray:
