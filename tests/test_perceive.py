@@ -82,8 +82,10 @@ def test_candidates_are_exactly_the_papers_indicator(toy_scene, toy_refined, toy
         expect = np.flatnonzero(p.visible[:, j] & p.relation_ok[:, j] & (p.saliency[:, j] > 0.5))
         assert sorted(c.node for c in p.candidates[j]) == expect.tolist()
         truth = relation_holds(toy_roadmap.nodes, toy_scene.object(poi.name), poi.relation)
-        np.testing.assert_array_equal(p.relation_ok[:, j], truth)
-        assert (p.saliency[~p.visible[:, j], j] == 0).all()  # only what the judge says is visible is segmented
+        asked = p.extra["asked"][:, j]
+        np.testing.assert_array_equal(p.relation_ok[asked, j], truth[asked])
+        # gating: the judge is asked only where the segmenter found the POI salient
+        assert (p.saliency[asked, j] > 0.5).all()
     # and some nodes are not candidates: the indicator is selective
     assert sum(len(c) for c in p.candidates) < len(TASK.pois) * toy_roadmap.n
 
@@ -99,18 +101,35 @@ def test_a_node_serving_two_pois_is_cloned(toy_perception):
         assert n in toy_perception.clusters[a] and n in toy_perception.clusters[b]
 
 
+def test_gating_keeps_the_candidates_and_saves_calls(toy_scene):
+    """The indicator is a conjunction: judging only where the segmenter finds a POI salient
+    finds exactly the candidates of judging every node, for fewer calls."""
+    rm = build_roadmap(toy_scene, RoadmapConfig(n_samples=100, spacing=3.0))
+    every = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, gate=False),
+                     progress=False, require_all=False)
+    gated = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, verify=False),
+                     progress=False, require_all=False)
+    assert gated.clusters == every.clusters
+    assert every.calls == rm.n and gated.calls < every.calls
+    verified = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32), progress=False,
+                        require_all=False)
+    assert verified.calls <= gated.calls
+    for a, b in zip(verified.clusters, every.clusters):  # the verifier only skips nodes that cannot serve
+        assert set(a) <= set(b)
+
+
 def test_per_poi_makes_k_times_the_calls(toy_scene):
     rm = build_roadmap(toy_scene, RoadmapConfig(n_samples=100, spacing=3.0))
-    cfg = PerceiveConfig(render_size=32)
+    cfg = PerceiveConfig(render_size=32, gate=False)
     batched = perceive(toy_scene, rm, TASK, make_vlm("oracle"), cfg, progress=False, require_all=False)
-    per_poi = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, mode="per_poi"),
+    per_poi = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, mode="per_poi", gate=False),
                        progress=False, require_all=False)
     assert batched.calls == rm.n
     assert per_poi.calls == len(TASK.pois) * batched.calls
     assert per_poi.mode == "per_poi" and batched.mode == "batched"
     assert per_poi.counts() == batched.counts()  # same answers, only the bill differs
     # chunking changes nothing either
-    chunked = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, chunk=3),
+    chunked = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, chunk=3, gate=False),
                        progress=False, require_all=False)
     assert chunked.clusters == batched.clusters
 

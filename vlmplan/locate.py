@@ -18,7 +18,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .geometry import collider, flight_region
-from .relations import Box, RelationConfig, sample_region
+from .relations import Box, RelationConfig, inspect_range, sample_region
 
 
 def mask_points(view, seg, max_points: int = 2000, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -100,3 +100,31 @@ def relation_viewpoints(scene, roadmap, box: Box, relation: str, n: int, rng: np
         if len(kept) >= n:
             break
     return np.array(kept).reshape(-1, 3)
+
+
+def relation_possible(points: np.ndarray, box: Box, relation: str, slack: float = 0.5,
+                      cfg: RelationConfig = RelationConfig()) -> np.ndarray:
+    """(n,) bool: where ``relation`` can still hold at viewpoints (n, 3) for an object whose
+    *located* box is ``box`` (the verifier's test: the judge is asked only there).
+
+    A located box comes from visible surfaces, so it lies within the object's true box and may
+    be smaller; the test is therefore loose: the box grown on each side by ``slack`` x its size
+    (and at least ``slack`` x its radius), and the inspect range of that grown box x (1 +
+    ``slack``). over: above the located top, within the grown footprint; inside: within the
+    grown box; in_front and around: outside the located box (a located box has no front, and
+    outside the true box implies outside the located one); arbitrary: the range only.
+    """
+    p = np.atleast_2d(np.asarray(points, float))
+    lo, hi = box.bounds
+    pad = np.maximum(slack * (hi - lo), slack * box.radius)
+    grown = Box(np.stack([lo - pad, hi + pad]))
+    near = np.linalg.norm(p - box.center, axis=1) <= inspect_range(grown, cfg) * (1.0 + slack)
+    if relation == "arbitrary":
+        return near
+    if relation == "inside":
+        return near & np.all((p >= grown.bounds[0]) & (p <= grown.bounds[1]), axis=1)
+    if relation == "over":
+        within = np.all((p[:, :2] >= grown.bounds[0, :2]) & (p[:, :2] <= grown.bounds[1, :2]), axis=1)
+        return near & within & (p[:, 2] > hi[2] - 1e-6)
+    outside = ~np.all((p > lo) & (p < hi), axis=1)
+    return near & outside

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import NoCandidates
-from .locate import PointPool, mask_points, mask_target, relation_viewpoints
+from .locate import PointPool, locate, mask_points, mask_target, relation_possible, relation_viewpoints
 from .prm import Roadmap, extend_roadmap, refinement_samples
 from .relations import Box
 from .render import six_views
@@ -38,6 +38,23 @@ class PerceiveConfig:
     """Nodes rendered and judged together (bounds memory; concurrency happens inside a chunk)."""
     keep_keyframes: bool = True
     """Keep each candidate's best view image (for figures and plan outputs)."""
+    gate: bool = True
+    """Segment before judging and ask the judge only about the POIs the segmenter finds salient
+    (above ``saliency_threshold``) in some view of a node: the indicator is a conjunction, so no
+    other node can be a candidate, and the candidates are the same. Applies to segmenters that
+    work on images alone; ``vlm-box`` reads the judge's boxes, so it always judges first."""
+    verify: bool = True
+    """Once a POI is located (vlmplan.locate), ask the judge about it only at nodes where its
+    relation can hold with respect to the located box (``locate.relation_possible``): the
+    judge verifies, it no longer searches."""
+    verify_slack: float = 0.5
+    """How loose the verifier's test is (fractions of the located box's size and range)."""
+    verify_min_views: int = 2
+    """Judge-confirmed views a POI needs before its located box is trusted by the verifier."""
+    lazy: bool = True
+    """With ``gate``: judge only the prospects the route would visit, re-routing after each
+    rejection (vlmplan.verify); the route is optimal over the same candidates as judging every
+    node. False: judge every gated node (the eager pass)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,26 +163,60 @@ def perceive(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: Perce
             pool.add(j, pts)
         if previous.faces_seen is not None:
             faces |= previous.faces_seen
+    gate = config.gate and not getattr(segmenter, "needs_judgement", False)
+    confirmed = [0] * k  # judge-confirmed views behind each POI's pooled points
+    if previous is not None:
+        confirmed = list(previous.extra.get("confirmed_views", [0] * k))
+    asked = np.zeros((n, k), bool)
+    if previous is not None and "asked" in previous.extra:
+        asked[:first] = previous.extra["asked"]
+    elif previous is not None:
+        asked[:first] = True
     calls0 = vlm.usage.calls
     t0 = time.perf_counter()
     bar = _progress(n - first, progress, f"judging {n - first} nodes x {k} POIs")
     for start in range(first, n, config.chunk):
         idx = list(range(start, min(n, start + config.chunk)))
         all_views = [six_views(scene, roadmap.nodes[i], config.render_size) for i in idx]
-        queries = [JudgeQuery(tuple(v), tuple(pois), request, tuple(roadmap.nodes[i])) for v, i in zip(all_views, idx)]
+        pre: dict[tuple[int, int], tuple[int, object]] = {}
+        ask = {i: list(range(k)) for i in idx}
+        if gate:
+            boxes = [locate(pool.points[j]) if config.verify and confirmed[j] >= config.verify_min_views else None
+                     for j in range(k)]
+            for i, views in zip(idx, all_views):
+                ask[i] = []
+                for j, p in enumerate(pois):
+                    vi, seg = best_view(segmenter, views, p.name, scene, None)
+                    sal[i, j] = seg.saliency
+                    pre[i, j] = (vi, seg)
+                    if seg.saliency <= config.saliency_threshold:
+                        continue
+                    if boxes[j] is not None and not relation_possible(
+                            roadmap.nodes[i], boxes[j], p.relation, config.verify_slack)[0]:
+                        continue
+                    ask[i].append(j)
+        judged = [(i, views) for i, views in zip(idx, all_views) if ask[i]]
+        queries = [JudgeQuery(tuple(v), tuple(pois[j] for j in ask[i]), request, tuple(roadmap.nodes[i]))
+                   for i, v in judged]
         answers = vlm.judge_many(queries, scene=scene if vlm.needs_scene else None, mode=config.mode, progress=bar)
-        for i, views, judgements in zip(idx, all_views, answers):
+        if bar is not None:
+            bar.update(len(idx) - len(judged))
+        for views in all_views:
             for v in views:
                 f = v.face_id[v.face_id >= 0]
                 faces[f] = True
-            for j, (p, jd) in enumerate(zip(pois, judgements)):
+        for (i, views), judgements in zip(judged, answers):
+            for j, jd in zip(ask[i], judgements):
+                p = pois[j]
+                asked[i, j] = True
                 visible[i, j], rel[i, j] = jd.visible, jd.relation_ok
                 if not jd.visible:
                     continue
-                vi, seg = best_view(segmenter, views, p.name, scene, jd)
+                vi, seg = pre[i, j] if (i, j) in pre else best_view(segmenter, views, p.name, scene, jd)
                 sal[i, j] = seg.saliency if seg is not None else 0.0
                 if seg is not None and seg.saliency > 0:
                     pool.add(j, mask_points(views[vi], seg, max_points=500))
+                    confirmed[j] += 1
                 if is_candidate(jd, seg, config.saliency_threshold):
                     found[j].append(Candidate(
                         p.name, j, i, roadmap.nodes[i].copy(), vi, float(seg.saliency), seg.centroid,
@@ -175,7 +226,10 @@ def perceive(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: Perce
     result = Perception(task, tuple(tuple(c) for c in found), visible, rel, sal,
                         calls_before + vlm.usage.calls - calls0, seconds_before + time.perf_counter() - t0,
                         config.mode, {"refined_nodes": (previous.extra.get("refined_nodes", 0) if previous else 0)
-                                      + (n - first if previous else 0)},
+                                      + (n - first if previous else 0),
+                                      "asked": asked, "confirmed_views": confirmed, "gated": gate,
+                                      "stage_calls": (previous.extra.get("stage_calls", []) if previous else [])
+                                      + [vlm.usage.calls - calls0]},
                         pool.boxes(), tuple(pool.points), faces)
     if require_all:
         for p, cs in zip(pois, result.candidates):
@@ -207,7 +261,8 @@ def refine(scene: Scene, roadmap: Roadmap, perception: Perception, vlm: VLM, con
             if box is not None:
                 new.append(relation_viewpoints(scene, roadmap, box, perception.task.pois[j].relation, per_poi, rng))
             else:
-                hint |= perception.visible[:, j] | perception.relation_ok[:, j]
+                # the judge's answers; with gating, also where the segmenter saw it at all
+                hint |= perception.visible[:, j] | perception.relation_ok[:, j] | (perception.saliency[:, j] > 0)
         if hint.any():
             spacing = roadmap.spacing / (2 ** (r + 1))
             new.append(refinement_samples(scene, roadmap, roadmap.nodes[hint], roadmap.spacing, spacing, max_new, rng))
@@ -224,7 +279,8 @@ def refine(scene: Scene, roadmap: Roadmap, perception: Perception, vlm: VLM, con
 
 def check_position(scene: Scene, position, poi: POI, vlm: VLM, segmenter: Segmenter | None = None,
                    config: PerceiveConfig = PerceiveConfig(), request: str | None = None):
-    """Re-judge one POI from a new position (used by smoothing): (ok, Candidate-like info)."""
+    """Re-judge one POI from a new position (used by smoothing): (ok, Candidate-like info).
+    Always asks the judge (no gating); :func:`check_pois` is the gated, batched form."""
     segmenter = make_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec))
     views = six_views(scene, position, config.render_size)
     jd = vlm.judge(views, [poi], request, scene=scene if vlm.needs_scene else None, mode="per_poi")[0]
@@ -233,6 +289,43 @@ def check_position(scene: Scene, position, poi: POI, vlm: VLM, segmenter: Segmen
     vi, seg = best_view(segmenter, views, poi.name, scene, jd)
     ok = is_candidate(jd, seg, config.saliency_threshold)
     return ok, jd, (vi, seg), (mask_target(views[vi], seg) if ok else None)
+
+
+def check_pois(scene: Scene, position, pois, vlm: VLM, segmenter: Segmenter | None = None,
+               config: PerceiveConfig = PerceiveConfig(), request: str | None = None,
+               located=None) -> tuple[bool, list[np.ndarray | None]]:
+    """Is ``position`` (3,) a candidate for every POI of ``pois`` (the paper's indicator)? One
+    rendering of the six views and at most one judge call for all of them (``config.mode``).
+
+    With ``config.gate`` (and a segmenter that works on images alone) the segmenter runs first
+    and a POI it does not find salient fails without a call; with ``config.verify`` and
+    ``located`` (per POI, a located Box or None) a POI whose relation cannot hold with respect
+    to its located box fails without a call. Returns (ok, per POI the camera target or None).
+    """
+    segmenter = make_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec))
+    pois = list(pois)
+    views = six_views(scene, position, config.render_size)
+    pre = {}
+    if config.gate and not getattr(segmenter, "needs_judgement", False):
+        for j, p in enumerate(pois):
+            vi, seg = best_view(segmenter, views, p.name, scene, None)
+            if seg.saliency <= config.saliency_threshold:
+                return False, [None] * len(pois)
+            box = located[j] if located is not None and config.verify else None
+            if box is not None and not relation_possible(position, box, p.relation, config.verify_slack)[0]:
+                return False, [None] * len(pois)
+            pre[j] = (vi, seg)
+    answers = vlm.judge(views, pois, request, scene=scene if vlm.needs_scene else None, mode=config.mode)
+    targets: list[np.ndarray | None] = []
+    for j, (p, jd) in enumerate(zip(pois, answers)):
+        if not jd.yes:
+            return False, [None] * len(pois)
+        vi, seg = pre[j] if j in pre else best_view(segmenter, views, p.name, scene, jd)
+        if not is_candidate(jd, seg, config.saliency_threshold):
+            return False, [None] * len(pois)
+        targets.append(mask_target(views[vi], seg))
+    return True, targets
+
 
 perceive_roadmap = perceive
 """Alias exported as ``vlmplan.perceive_roadmap``."""

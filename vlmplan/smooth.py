@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .geometry import collider
-from .perceive import PerceiveConfig, check_position
+from .perceive import PerceiveConfig, check_pois
 from .route import Route
 from .scene import Scene
 from .segment import Segmenter
@@ -115,8 +115,15 @@ def simplify(scene: Scene, positions: np.ndarray, is_poi: np.ndarray, margin: fl
 
 def smooth_route(scene: Scene, route: Route, task: Task, vlm: VLM, margin: float,
                  config: SmoothConfig = SmoothConfig(), perceive_config: PerceiveConfig = PerceiveConfig(),
-                 segmenter: Segmenter | None = None, request: str | None = None, progress: bool = False) -> Smoothed:
-    """Simplify, then smooth with the judge as the constraint checker (module docstring)."""
+                 segmenter: Segmenter | None = None, request: str | None = None, progress: bool = False,
+                 located=None) -> Smoothed:
+    """Simplify, then smooth with the judge as the constraint checker (module docstring).
+
+    located: per POI of the task, the box perception located (Perception.located) or None;
+    with ``perceive_config.verify`` a move where a POI's relation cannot hold with respect to
+    it is refused without a judge call (see vlmplan.perceive.check_pois). A position already
+    checked for the same POIs is not checked again (the answer is remembered).
+    """
     col = collider(scene)
     positions = route.positions.copy()
     pois = list(route.pois)
@@ -134,6 +141,7 @@ def smooth_route(scene: Scene, route: Route, task: Task, vlm: VLM, margin: float
         targets = [targets[i] for i in keep]
         lengths.append(path_length(positions))
     calls0 = vlm.usage.calls
+    memo: dict = {}
     moves, sweeps = 0, 0
     if config.smooth and len(positions) > 2:
         tol = config.min_move * scene.diagonal
@@ -151,7 +159,7 @@ def smooth_route(scene: Scene, route: Route, task: Task, vlm: VLM, margin: float
                     if np.linalg.norm(new - positions[w]) < tol:
                         break
                     ok, found = _try_move(scene, col, positions, w, new, pois[w], task, vlm, margin,
-                                          perceive_config, segmenter, request)
+                                          perceive_config, segmenter, request, located, memo)
                     if ok:
                         positions[w] = new
                         if pois[w]:
@@ -168,14 +176,20 @@ def smooth_route(scene: Scene, route: Route, task: Task, vlm: VLM, margin: float
                     tuple(lengths), poi_targets)
 
 
-def _try_move(scene, col, positions, w, new, serves, task: Task, vlm, margin, pcfg, segmenter, request):
+def _try_move(scene, col, positions, w, new, serves, task: Task, vlm, margin, pcfg, segmenter, request,
+              located=None, memo=None):
     a, b = positions[w - 1], positions[w + 1]
     if not col.segments_free(np.stack([a, new]), np.stack([new, b]), margin).all():
         return False, None
-    found = {}
-    for i in serves:  # a POI waypoint: the judge must re-confirm every POI it serves
-        ok, _, _, tgt = check_position(scene, new, task.pois[i], vlm, segmenter, pcfg, request)
-        if not ok:
-            return False, None
-        found[i] = tgt
-    return True, found
+    if not serves:
+        return True, {}
+    # a POI waypoint: the judge must re-confirm every POI it serves (one rendering, one call)
+    key = (np.asarray(new, float).round(9).tobytes(), tuple(serves))
+    if memo is not None and key in memo:
+        return memo[key]
+    boxes = [located[i] if located is not None and i < len(located) else None for i in serves]
+    ok, tgts = check_pois(scene, new, [task.pois[i] for i in serves], vlm, segmenter, pcfg, request, boxes)
+    out = (True, dict(zip(serves, tgts))) if ok else (False, None)
+    if memo is not None:
+        memo[key] = out
+    return out

@@ -52,6 +52,8 @@ class VlmBoxSegmenter:
     """Quantile of the box's depths taken as the nearest surface."""
 
     spec = "vlm-box"
+    needs_judgement = True
+    """It reads the judge's box, so perception cannot segment before judging (no gating)."""
 
     def check_scene(self, scene) -> None:
         """Any scene will do: nothing here reads annotations."""
