@@ -34,6 +34,7 @@ from .segment import Segmenter, default_segmenter_spec, make_segmenter
 from .smooth import smooth_route
 from .task import Task
 from .trajopt import optimize_with_dwells
+from .verify import perceive_and_route
 from .vehicles import get_vehicle
 from .vlm import VLM, make_vlm
 
@@ -94,21 +95,28 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         task = extract_task(vlm, request, task, scene)
     with _timed(timings, "roadmap"):
         roadmap = build_roadmap(scene, config.roadmap)
-    with _timed(timings, "perceive"):
-        perception = perceive(scene, roadmap, task, vlm, config.perceive, segmenter, request=request,
-                              progress=progress, require_all=False)
-        if config.refine_rounds > 0:
-            roadmap, perception = refine(scene, roadmap, perception, vlm, config.perceive, config.refine_rounds,
-                                         segmenter=segmenter, request=request, progress=progress, seed=seed)
-        for p, cs in zip(task.pois, perception.candidates):
-            if not cs:
-                raise NoCandidates(p.name, p.relation, roadmap.n)
-    with _timed(timings, "route"):
-        rt = build_route(scene, roadmap, perception, start=start, end=end, method=config.route_method, seed=seed,
-                         distinct_viewpoints=config.one_viewpoint_per_poi)
+    if config.perceive.lazy and config.perceive.gate:
+        with _timed(timings, "perceive"):  # perception and routing together (vlmplan.verify)
+            roadmap, perception, rt = perceive_and_route(
+                scene, roadmap, task, vlm, config.perceive, segmenter, request, config.refine_rounds, start=start,
+                end=end, method=config.route_method, seed=seed, distinct_viewpoints=config.one_viewpoint_per_poi,
+                progress=progress)
+    else:
+        with _timed(timings, "perceive"):
+            perception = perceive(scene, roadmap, task, vlm, config.perceive, segmenter, request=request,
+                                  progress=progress, require_all=False)
+            if config.refine_rounds > 0:
+                roadmap, perception = refine(scene, roadmap, perception, vlm, config.perceive, config.refine_rounds,
+                                             segmenter=segmenter, request=request, progress=progress, seed=seed)
+            for p, cs in zip(task.pois, perception.candidates):
+                if not cs:
+                    raise NoCandidates(p.name, p.relation, roadmap.n)
+        with _timed(timings, "route"):
+            rt = build_route(scene, roadmap, perception, start=start, end=end, method=config.route_method, seed=seed,
+                             distinct_viewpoints=config.one_viewpoint_per_poi)
     with _timed(timings, "smooth"):
         sm = smooth_route(scene, rt, task, vlm, roadmap.margin, config.smooth, config.perceive, segmenter,
-                          request=request)
+                          request=request, located=perception.located)
     tcfg = config.trajopt
     tcfg = dataclasses.replace(
         tcfg, vehicle=choose_vehicle(scene, config.vehicle) if tcfg.vehicle is None else tcfg.vehicle,

@@ -73,7 +73,8 @@ class PlanConfig:
             return dataclasses.replace(self, perceive=dataclasses.replace(
                 self.perceive, render_size=max(32, self.perceive.render_size // 2)))
         if name == "paper_mode":
-            return dataclasses.replace(self, perceive=dataclasses.replace(self.perceive, mode="per_poi"))
+            return dataclasses.replace(self, perceive=dataclasses.replace(  # every node judged, as the paper does
+                self.perceive, mode="per_poi", gate=False, lazy=False))
         raise ConfigError(f"unknown ablation {name!r}; valid: {', '.join(ABLATIONS)}")
 
     def to_dict(self) -> dict:

@@ -1,0 +1,232 @@
+"""Stage I and II-a together: the judge verifies only the candidates the route would use.
+
+The paper's indicator is a conjunction: a node is a candidate for POI i iff the judge says the
+POI is visible and its relation holds, *and* the segmenter finds it salient (> 0.5) in some
+view. The segmenter works on images alone (``ground-truth``, ``groundedsam``), so it runs first
+on every node: the nodes where it finds a POI salient are that POI's **prospects**, a superset
+of its candidates. Then, instead of asking the judge about every prospect:
+
+1. route over the prospects that are not yet rejected (the same GTSP and solver as always);
+2. ask the judge about every visited prospect not yet verified (one call per node, for all the
+   POIs it is a prospect of; concurrently up to the judge's ``concurrency``); a 'no' rejects it;
+3. once a POI has judge-confirmed views, its located box (vlmplan.locate) rejects, without a
+   call, the prospects where its relation cannot hold (``locate.relation_possible``);
+4. repeat until every visit of the route is a verified candidate.
+
+The final route is optimal over the prospects and uses only verified candidates, so it is an
+optimal route over the candidates the eager pass (every node judged) would have found: the same
+length, for a fraction of the calls. A POI left without prospects gets refinement nodes as in
+:func:`vlmplan.perceive.refine` (around its located box, else near where the segmenter saw it).
+The ``vlm-box`` segmenter needs the judge's boxes, so it cannot run first: :func:`perceive_and_route`
+then falls back to the eager pass. Uses no annotations beyond the judge's and segmenter's answers.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import NoCandidates
+from .locate import PointPool, mask_points, mask_target, relation_possible, relation_viewpoints
+from .perceive import Candidate, Perception, PerceiveConfig, perceive, refine
+from .prm import Roadmap, extend_roadmap, refinement_samples
+from .render import six_views
+from .route import Route, build_route
+from .scene import Scene
+from .segment import Segmenter, best_view, default_segmenter_spec, make_segmenter
+from .task import Task
+from .vlm import VLM, Judgement, JudgeQuery
+
+
+@dataclass(frozen=True, eq=False)
+class _Prospect:
+    node: int
+    view: int
+    saliency: float
+    centroid: np.ndarray | None
+    target: np.ndarray | None
+    points: np.ndarray
+    keyframe: np.ndarray | None
+
+
+class _Book:
+    """Everything known per node and POI while verifying lazily."""
+
+    def __init__(self, scene: Scene, task: Task, segmenter: Segmenter, config: PerceiveConfig, seed: int):
+        self.scene, self.task, self.segmenter, self.config = scene, task, segmenter, config
+        k = len(task.pois)
+        self.prospects: list[dict[int, _Prospect]] = [{} for _ in range(k)]
+        self.verified: list[dict[int, Candidate]] = [{} for _ in range(k)]
+        self.rejected: list[set[int]] = [set() for _ in range(k)]
+        self.visible = np.zeros((0, k), bool)
+        self.rel = np.zeros((0, k), bool)
+        self.sal = np.zeros((0, k))
+        self.asked = np.zeros((0, k), bool)
+        self.pool = PointPool(k, seed=seed)
+        self.confirmed = [0] * k
+        self.faces = np.zeros(scene.n_faces, bool)
+        self.stage_calls: list[int] = []
+        self.nodes = np.zeros((0, 3))
+
+    def segment_nodes(self, roadmap: Roadmap) -> None:
+        """Render and segment the nodes not seen yet; record the prospects."""
+        first, n, k = len(self.sal), roadmap.n, len(self.task.pois)
+        for name in ("visible", "rel", "asked"):
+            setattr(self, name, np.concatenate([getattr(self, name), np.zeros((n - first, k), bool)]))
+        self.sal = np.concatenate([self.sal, np.zeros((n - first, k))])
+        self.nodes = roadmap.nodes.copy()
+        thr = self.config.saliency_threshold
+        for i in range(first, n):
+            views = six_views(self.scene, roadmap.nodes[i], self.config.render_size)
+            for v in views:
+                self.faces[v.face_id[v.face_id >= 0]] = True
+            for j, p in enumerate(self.task.pois):
+                vi, seg = best_view(self.segmenter, views, p.name, self.scene, None)
+                self.sal[i, j] = seg.saliency
+                if seg.saliency > thr:
+                    self.prospects[j][i] = _Prospect(
+                        i, vi, float(seg.saliency), seg.centroid, mask_target(views[vi], seg),
+                        mask_points(views[vi], seg, max_points=500),
+                        views[vi].rgb.copy() if self.config.keep_keyframes else None)
+
+    def located(self, j: int):
+        return self.pool.boxes()[j] if self.confirmed[j] >= self.config.verify_min_views else None
+
+    def prune(self) -> None:
+        """The verifier: drop prospects where the relation cannot hold for the located box."""
+        if not self.config.verify:
+            return
+        for j, p in enumerate(self.task.pois):
+            box = self.located(j)
+            open_ = [i for i in self.prospects[j] if i not in self.verified[j] and i not in self.rejected[j]]
+            if box is None or not open_:
+                continue
+            ok = relation_possible(self.nodes[open_], box, p.relation, self.config.verify_slack)
+            self.rejected[j].update(i for i, keep in zip(open_, ok) if not keep)
+
+    def open_candidates(self, j: int) -> list[Candidate]:
+        """Verified candidates and unrejected prospects of POI j, in node order."""
+        out = []
+        p = self.task.pois[j]
+        for i in sorted(self.prospects[j]):
+            if i in self.rejected[j]:
+                continue
+            if i in self.verified[j]:
+                out.append(self.verified[j][i])
+                continue
+            pr = self.prospects[j][i]
+            out.append(Candidate(p.name, j, i, self.nodes[i].copy(), pr.view, pr.saliency, pr.centroid, pr.target,
+                                 Judgement(p.name, True, True, "prospect, not yet verified"), pr.keyframe))
+        return out
+
+    def verify(self, vlm: VLM, nodes: list[int], request: str | None, progress=None) -> None:
+        """One judge call per node for every POI it is an open prospect of."""
+        ask = {i: [j for j in range(len(self.task.pois)) if i in self.prospects[j]
+                   and i not in self.verified[j] and i not in self.rejected[j]] for i in nodes}
+        ask = {i: js for i, js in ask.items() if js}
+        if not ask:
+            return
+        order = sorted(ask)
+        views = [six_views(self.scene, self.nodes[i], self.config.render_size) for i in order]
+        queries = [JudgeQuery(tuple(v), tuple(self.task.pois[j] for j in ask[i]), request, tuple(self.nodes[i]))
+                   for i, v in zip(order, views)]
+        answers = vlm.judge_many(queries, scene=self.scene if vlm.needs_scene else None, mode=self.config.mode,
+                                 progress=progress)
+        for i, judgements in zip(order, answers):
+            for j, jd in zip(ask[i], judgements):
+                self.asked[i, j] = True
+                self.visible[i, j], self.rel[i, j] = jd.visible, jd.relation_ok
+                pr = self.prospects[j][i]
+                if jd.visible:
+                    self.pool.add(j, pr.points)
+                    self.confirmed[j] += 1
+                if jd.yes:  # the prospect is salient, so this is the paper's indicator
+                    self.verified[j][i] = Candidate(self.task.pois[j].name, j, i, self.nodes[i].copy(), pr.view,
+                                                    pr.saliency, pr.centroid, pr.target, jd, pr.keyframe)
+                else:
+                    self.rejected[j].add(i)
+
+    def perception(self, calls: int, seconds: float, final: bool) -> Perception:
+        cands = tuple(tuple(self.verified[j][i] for i in sorted(self.verified[j])) if final
+                      else tuple(self.open_candidates(j)) for j in range(len(self.task.pois)))
+        return Perception(self.task, cands, self.visible.copy(), self.rel.copy(), self.sal.copy(), calls, seconds,
+                          self.config.mode, {"asked": self.asked.copy(), "lazy": True,
+                                             "prospects": [len(p) for p in self.prospects],
+                                             "stage_calls": list(self.stage_calls)},
+                          self.pool.boxes(), tuple(self.pool.points), self.faces.copy())
+
+
+def _refine_nodes(scene: Scene, roadmap: Roadmap, book: _Book, missing: list[int], r: int, rng,
+                  max_new: int = 40) -> np.ndarray:
+    """New viewpoints for POIs without prospects (as vlmplan.perceive.refine draws them)."""
+    per_poi = max(4, max_new // len(missing))
+    new, hint = [], np.zeros(roadmap.n, bool)
+    for j in missing:
+        box = book.pool.boxes()[j] if book.confirmed[j] else None
+        if box is not None:
+            new.append(relation_viewpoints(scene, roadmap, box, book.task.pois[j].relation, per_poi, rng))
+        else:
+            hint |= book.sal[:, j] > 0
+    if hint.any():
+        new.append(refinement_samples(scene, roadmap, roadmap.nodes[hint], roadmap.spacing,
+                                      roadmap.spacing / (2 ** (r + 1)), max_new, rng))
+    return np.concatenate(new) if new else np.zeros((0, 3))
+
+
+def perceive_and_route(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: PerceiveConfig = PerceiveConfig(),
+                       segmenter: Segmenter | None = None, request: str | None = None, refine_rounds: int = 3,
+                       start=None, end=None, method: str = "auto", seed: int = 0, distinct_viewpoints: bool = False,
+                       progress: bool = False, max_rounds: int = 200) -> tuple[Roadmap, Perception, Route]:
+    """Stage I with lazy verification, then the route (module docstring).
+
+    Returns the (possibly refined) roadmap, the Perception (its candidates: the verified ones)
+    and the Route over them. Falls back to the eager :func:`perceive` + :func:`refine` +
+    :func:`build_route` for a segmenter that needs the judge's answers (vlm-box) or with
+    ``config.gate`` off.
+    """
+    segmenter = make_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec))
+    route_kw = dict(start=start, end=end, method=method, seed=seed, distinct_viewpoints=distinct_viewpoints)
+    if not config.gate or getattr(segmenter, "needs_judgement", False):
+        perception = perceive(scene, roadmap, task, vlm, config, segmenter, request=request, progress=progress,
+                              require_all=False)
+        if refine_rounds > 0:
+            roadmap, perception = refine(scene, roadmap, perception, vlm, config, refine_rounds, segmenter=segmenter,
+                                         request=request, progress=progress, seed=seed)
+        for p, cs in zip(task.pois, perception.candidates):
+            if not cs:
+                raise NoCandidates(p.name, p.relation, roadmap.n)
+        return roadmap, perception, build_route(scene, roadmap, perception, **route_kw)
+    t0 = time.perf_counter()
+    calls0 = vlm.usage.calls
+    rng = np.random.default_rng(seed)
+    book = _Book(scene, task, segmenter, config, roadmap.config.seed)
+    book.segment_nodes(roadmap)
+    refined, n0 = 0, roadmap.n
+    for _ in range(max_rounds):
+        book.prune()
+        missing = [j for j in range(len(task.pois)) if not book.open_candidates(j)]
+        if missing:
+            if refined >= refine_rounds:
+                p = task.pois[missing[0]]
+                raise NoCandidates(p.name, p.relation, roadmap.n)
+            pts = _refine_nodes(scene, roadmap, book, missing, refined, rng)
+            refined += 1
+            if len(pts):
+                roadmap, _ = extend_roadmap(scene, roadmap, pts)
+                book.segment_nodes(roadmap)
+            continue
+        calls = vlm.usage.calls - calls0
+        route = build_route(scene, roadmap, book.perception(calls, 0.0, final=False), **route_kw)
+        todo = sorted({c.node for c in route.visits if c.node not in book.verified[c.poi_index]})
+        if not todo:
+            break
+        before = vlm.usage.calls
+        book.verify(vlm, todo, request)
+        book.stage_calls.append(vlm.usage.calls - before)
+    else:  # pragma: no cover - every round verifies or rejects at least one prospect
+        raise RuntimeError("lazy verification did not settle")
+    perception = book.perception(vlm.usage.calls - calls0, time.perf_counter() - t0, final=True)
+    perception.extra["refined_nodes"] = int(roadmap.n - n0)
+    return roadmap, perception, build_route(scene, roadmap, perception, **route_kw)
