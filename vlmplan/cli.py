@@ -59,8 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--origin", help="lat,lon,alt of the local frame origin (qgc)")
 
     b = sub.add_parser("bench", help="benchmarks, printed as figures and ratios")
-    b.add_argument("what", nargs="?", default="all", help="route, trajopt, render, all, or builtins (every built-in "
-                   "request planned with the oracle and graded per POI)")
+    b.add_argument("what", nargs="?", default="all", help="route, trajopt, render, all, builtins (every built-in "
+                   "request planned with the oracle and graded per POI), calls, vlm or plan (docs/experiments.md)")
     b.add_argument("--scene", action="append", default=None, help="builtins: only these scenes (repeatable)")
     b.add_argument("--samples", type=int, default=None, help="builtins: roadmap samples (default 800)")
     b.add_argument("--out", default=None, help="builtins: also write the table as CSV here")
@@ -213,7 +213,7 @@ def _export(args) -> int:
 def _bench(args) -> int:
     from .experiments import bench
 
-    valid = ("route", "trajopt", "render", "all", "builtins")
+    valid = ("route", "trajopt", "render", "all", "builtins", "calls", "vlm", "plan")
     if args.what not in valid:
         raise VlmplanError(f"unknown benchmark {args.what!r}; valid: {', '.join(valid)}")
     if args.what == "builtins":
@@ -230,6 +230,9 @@ def _bench(args) -> int:
             Path(args.out).parent.mkdir(parents=True, exist_ok=True)
             Path(args.out).write_text(builtins.to_csv(rows))
         print(builtins.format_table(rows))
+        return 0
+    if args.what in ("calls", "vlm", "plan"):  # vlmplan.experiments.bench.run_named checks its own options
+        print(bench.run_named(args.what, scenes=args.scene, n_samples=args.samples, out=args.out))
         return 0
     print(bench.run(args.what))
     return 0

@@ -64,3 +64,35 @@ def run(what: str = "all") -> str:
     if what in ("trajopt", "all"):
         parts.append(bench_trajopt_text())
     return "\n\n".join(parts)
+
+
+def run_named(what: str, scenes=None, n_samples: int | None = None, out: str | None = None) -> str:
+    """`vlmplan bench calls | vlm | plan` (docs/experiments.md); ``out``: also write the table there."""
+    from pathlib import Path
+
+    from ..errors import VlmplanError
+    from ..scenes import scene_names
+
+    for s in scenes or ():
+        if s not in scene_names():
+            raise VlmplanError(f"unknown built-in scene {s!r}; valid: {', '.join(scene_names())}")
+    if n_samples is not None and n_samples < 1:
+        raise VlmplanError(f"--samples must be >= 1, got {n_samples}")
+    if what == "calls":
+        from .bench_calls import format_table, run_calls
+
+        text = format_table(run_calls(scenes, n_samples=n_samples))
+    elif what == "vlm":
+        from .bench_vlm import bench_vlm
+
+        text = bench_vlm(scenes[0] if scenes else "harbor", n_samples=n_samples)
+    elif what == "plan":
+        from .bench_plan import bench_plan
+
+        text = bench_plan(scenes, n_samples=n_samples)
+    else:
+        raise VlmplanError(f"unknown benchmark {what!r}; valid: calls, vlm, plan")
+    if out:
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        Path(out).write_text(text + "\n")
+    return text
