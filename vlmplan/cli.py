@@ -98,7 +98,7 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmarks, printed as figures and ratios")
     b.add_argument("what", nargs="?", default="all", help="route, trajopt, render, all, builtins (every built-in "
                    "request planned with the oracle and graded per POI) or soak (many small random plans, each "
-                   "checked against the mesh, its route and a replan)")
+                   "checked against the mesh, its route and a replan), calls, vlm or plan (docs/experiments.md)")
     b.add_argument("--scene", action="append", default=None, help="builtins, soak: only these scenes (repeatable)")
     b.add_argument("--samples", type=_count, default=None, help="builtins: roadmap samples (default 800); "
                    "soak: the largest roadmap drawn (default 120)")
@@ -387,7 +387,7 @@ def _bench(args) -> int:
     from .experiments import bench
     from .scenes import scene_names
 
-    valid = ("route", "trajopt", "render", "all", "builtins", "soak")
+    valid = ("route", "trajopt", "render", "all", "builtins", "soak", "calls", "vlm", "plan")
     if args.what not in valid:
         raise VlmplanError(f"unknown benchmark {args.what!r}; valid: {', '.join(valid)}")
     for s in args.scene or ():
@@ -412,8 +412,11 @@ def _bench(args) -> int:
             atomic.write_text(args.out, builtins.to_csv(rows))
         print(builtins.format_table(rows))
         return 0
+    if args.what in ("calls", "vlm", "plan"):  # vlmplan.experiments.bench.run_named checks its own options
+        print(bench.run_named(args.what, scenes=args.scene, n_samples=args.samples, out=args.out))
+        return 0
     if args.scene or args.samples or args.out:
-        raise VlmplanError("--scene, --samples and --out are for `vlmplan bench builtins` and `vlmplan bench soak`")
+        raise VlmplanError("--scene, --samples and --out are for `vlmplan bench builtins | soak | calls | vlm | plan`")
     print(bench.run(args.what))
     return 0
 
