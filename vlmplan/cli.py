@@ -195,7 +195,9 @@ def main(argv: list[str] | None = None) -> int:
                      "VLMPLAN_TRACEBACK=1 shows where)", 3)
     finally:
         root.removeHandler(handler)
-    for line in dict.fromkeys([*(str(w.message) for w in caught), *(r.getMessage() for r in records)]):
+    # a user reads vlmplan's own warnings; libraries' deprecation and resource notices are for developers
+    ours = [w for w in caught if not issubclass(w.category, (DeprecationWarning, PendingDeprecationWarning, ResourceWarning))]
+    for line in dict.fromkeys([*(str(w.message) for w in ours), *(r.getMessage() for r in records)]):
         print(f"vlmplan: warning: {_one_line(line)}", file=sys.stderr)
     return code
 
