@@ -250,16 +250,17 @@ def _golden_image(seed: int) -> np.ndarray:
 
 
 def test_a_transcript_recorded_before_the_refactor_replays(tmp_path):
+    """Extraction prompts are unchanged since that transcript was recorded, so they replay bit for bit.
+    The judge prompt changed on purpose (it now states the paper's relations and asks for a box per
+    visible POI), so an old judge entry is a clear ReplayMiss, never a silently different answer."""
+    from vlmplan.errors import ReplayMiss
+
     path = tmp_path / "old.jsonl"
     path.write_text(OLD_TRANSCRIPT.strip() + "\n")
     replay = make_vlm(f"replay:{path}", on_parse_failure="raise")  # a miss or a bad reply would raise
-    pois = (POI("boat", "over"), POI("buoy", "around"))
-    qs = [JudgeQuery(_golden_image(0), pois, "fly over the boat"), JudgeQuery(_golden_image(1), pois, None)]
-    got = replay.judge_many(qs) + replay.judge_many(qs[:1], mode="per_poi")
-    assert [[(j.poi, j.visible, j.relation_ok, j.best_view, j.reason) for j in r] for r in got] == [
-        [("boat", False, False, 5, "byte 180"), ("buoy", False, False, 5, "byte 124")],
-        [("boat", True, True, 5, "byte 235"), ("buoy", False, True, 5, "byte 250")],
-        [("boat", False, True, 5, "byte 94"), ("buoy", True, False, 5, "byte 1")]]
     task = replay.extract("first fly over the boat, also look at the buoy", scene_hint=["boat", "buoy"])
     assert task == Task((POI("boat", "over"),), (POI("buoy", "around"),))
-    assert replay.usage.calls == 5 and replay.usage.parse_failures == 0
+    assert replay.usage.calls == 1 and replay.usage.parse_failures == 0
+    pois = (POI("boat", "over"), POI("buoy", "around"))
+    with pytest.raises(ReplayMiss, match="judge"):
+        replay.judge_many([JudgeQuery(_golden_image(0), pois, "fly over the boat")])
