@@ -103,3 +103,21 @@ def test_errors_before_any_work(yard, capsys):
                  "--out", str(tmp / "x")]) == 2
     err = capsys.readouterr().err
     assert "valid: oracle-waypoints, prm-vlm, greedy, ours" in err
+
+
+def test_winrate_refuses_an_adapter_trained_on_the_scene(yard, tmp_path, capsys):
+    """`winrate --vlm hf:BASE --adapter DIR` adds the +SFT row, but never on a scene the adapter was
+    trained on (its sft_manifest.json), unless --allow-overlap; checked before any model loads."""
+    tmp, glb, _, _ = yard
+    adapter = tmp_path / "adapter"
+    adapter.mkdir()
+    (adapter / "sft_manifest.json").write_text(json.dumps(
+        {"scenes": [{"name": glb.stem, "spec": str(glb), "source": str(glb)}]}))
+    code = main(["winrate", "--vlm", "hf:/nowhere/base", "--adapter", str(adapter), "--scene", str(glb),
+                 "--samples", "2", "--out", str(tmp_path / "wr")])
+    err = capsys.readouterr().err
+    assert code == 2 and "allow-overlap" in err and err.count("\n") == 1
+    assert not (tmp_path / "wr" / "winrate.json").exists()
+    assert main(["winrate", "--vlm", "oracle", "--adapter", str(adapter), "--scene", str(glb),
+                 "--out", str(tmp_path / "wr2")]) == 2
+    assert "--adapter is for hf: judges" in capsys.readouterr().err

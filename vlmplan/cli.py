@@ -141,6 +141,9 @@ def _eval_parsers(sub) -> None:
             c.add_argument("--render-size", type=int, default=256, help="pixels a side of each view")
             c.add_argument("--extraction", type=int, default=20,
                            help="generated requests per scene for the POI-extraction check (0: skip)")
+            c.add_argument("--adapter", help="a LoRA adapter: also judge each hf: --vlm with it (the +SFT row)")
+            c.add_argument("--allow-overlap", action="store_true",
+                           help="evaluate on scenes the adapter was trained on (refused by default)")
             continue
         g = c.add_mutually_exclusive_group()
         g.add_argument("--task", help="a task file (JSON/YAML) instead of the scene's built-in requests")

@@ -49,7 +49,16 @@ def winrate_command(args) -> int:
     _check_common(args)
     if args.samples < 1:
         raise ConfigError(f"--samples must be >= 1, got {args.samples}")
-    res = winrate(args.vlm, args.scene, args.out, n_samples=args.samples, seed=args.seed,
+    specs = list(args.vlm)
+    if getattr(args, "adapter", None):
+        if not any(s.startswith("hf:") for s in specs):
+            raise ConfigError("--adapter is for hf: judges (e.g. --vlm hf:/models/Qwen2.5-VL-7B-Instruct --adapter DIR)")
+        specs += [f"{s}+adapter={args.adapter}" for s in args.vlm if s.startswith("hf:")]
+    from ..sft.manifest import check_not_trained_on
+
+    for spec in specs:  # an adapter is never graded on the scenes it was trained on, unless asked
+        check_not_trained_on(spec, args.scene, allow_overlap=getattr(args, "allow_overlap", False))
+    res = winrate(specs, args.scene, args.out, n_samples=args.samples, seed=args.seed,
                   render_size=args.render_size, extraction=args.extraction, cache=args.cache, sweep=_sweep(args))
     print((Path(args.out) / "winrate.md").read_text())
     print(f"wrote {args.out}/winrate.json, winrate.csv, winrate.md")
