@@ -95,7 +95,8 @@ def test_plan_against_an_openai_compatible_server(tmp_path):
     assert r.returncode == 0, r.stderr
     plan = json.loads((out / "plan.json").read_text())
     assert plan["vlm"]["backend"].startswith("openai:gpt-4o")
-    assert calls >= plan["metrics"]["roadmap_nodes"] and plan["vlm"]["calls"] == calls
+    # lazy verification (vlmplan.verify) asks only about the prospects the route visits
+    assert 1 <= calls < plan["metrics"]["roadmap_nodes"] and plan["vlm"]["calls"] == calls
     assert plan["vlm"]["prompt_tokens"] > 0
     assert plan["vlm"]["retries"] == plan["vlm"]["api_retries"] == plan["vlm"]["unparsed_answers"] == 0
     # the key is never written anywhere nor printed
