@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vlmplan.errors import NoCandidates, PerceptionError
-from vlmplan.perceive import PerceiveConfig, perceive, refine
+from vlmplan.perceive import PerceiveConfig, perceive_roadmap, refine
 from vlmplan.prm import RoadmapConfig, build_roadmap
 from vlmplan.relations import relation_holds
 from vlmplan.render import six_views
@@ -33,7 +33,7 @@ def toy_refined(toy_scene, toy_roadmap):
     """Stage I with refinement: the toy boat's footprint is small, so 'over' needs the nodes that
     refinement adds above its located box (the plain roadmap has none there)."""
     vlm = make_vlm("oracle")
-    first = perceive(toy_scene, toy_roadmap, TASK, vlm, PerceiveConfig(render_size=SIZE), progress=False,
+    first = perceive_roadmap(toy_scene, toy_roadmap, TASK, vlm, PerceiveConfig(render_size=SIZE), progress=False,
                      require_all=False)
     roadmap, p = refine(toy_scene, toy_roadmap, first, vlm, PerceiveConfig(render_size=SIZE), rounds=3,
                         progress=False)
@@ -105,13 +105,13 @@ def test_gating_keeps_the_candidates_and_saves_calls(toy_scene):
     """The indicator is a conjunction: judging only where the segmenter finds a POI salient
     finds exactly the candidates of judging every node, for fewer calls."""
     rm = build_roadmap(toy_scene, RoadmapConfig(n_samples=100, spacing=3.0))
-    every = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, gate=False),
+    every = perceive_roadmap(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, gate=False),
                      progress=False, require_all=False)
-    gated = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, verify=False),
+    gated = perceive_roadmap(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, verify=False),
                      progress=False, require_all=False)
     assert gated.clusters == every.clusters
     assert every.calls == rm.n and gated.calls < every.calls
-    verified = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32), progress=False,
+    verified = perceive_roadmap(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32), progress=False,
                         require_all=False)
     assert verified.calls <= gated.calls
     for a, b in zip(verified.clusters, every.clusters):  # the verifier only skips nodes that cannot serve
@@ -121,15 +121,15 @@ def test_gating_keeps_the_candidates_and_saves_calls(toy_scene):
 def test_per_poi_makes_k_times_the_calls(toy_scene):
     rm = build_roadmap(toy_scene, RoadmapConfig(n_samples=100, spacing=3.0))
     cfg = PerceiveConfig(render_size=32, gate=False)
-    batched = perceive(toy_scene, rm, TASK, make_vlm("oracle"), cfg, progress=False, require_all=False)
-    per_poi = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, mode="per_poi", gate=False),
+    batched = perceive_roadmap(toy_scene, rm, TASK, make_vlm("oracle"), cfg, progress=False, require_all=False)
+    per_poi = perceive_roadmap(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, mode="per_poi", gate=False),
                        progress=False, require_all=False)
     assert batched.calls == rm.n
     assert per_poi.calls == len(TASK.pois) * batched.calls
     assert per_poi.mode == "per_poi" and batched.mode == "batched"
     assert per_poi.counts() == batched.counts()  # same answers, only the bill differs
     # chunking changes nothing either
-    chunked = perceive(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, chunk=3, gate=False),
+    chunked = perceive_roadmap(toy_scene, rm, TASK, make_vlm("oracle"), PerceiveConfig(render_size=32, chunk=3, gate=False),
                        progress=False, require_all=False)
     assert chunked.clusters == batched.clusters
 
@@ -139,11 +139,11 @@ def test_a_poi_nobody_sees_raises_no_candidates(toy_scene):
     rm = build_roadmap(toy_scene, RoadmapConfig(n_samples=100, spacing=3.0))
     task = Task((POI("boat"),), (POI("buoy", "inside"),))
     with pytest.raises(NoCandidates) as e:
-        perceive(toy_scene, rm, task, make_vlm("oracle"), PerceiveConfig(render_size=32), progress=False)
+        perceive_roadmap(toy_scene, rm, task, make_vlm("oracle"), PerceiveConfig(render_size=32), progress=False)
     msg = str(e.value)
     assert "'buoy'" in msg and "'inside'" in msg and f"judged {rm.n} nodes" in msg
     assert isinstance(e.value, PerceptionError)
-    p = perceive(toy_scene, rm, task, make_vlm("oracle"), PerceiveConfig(render_size=32), progress=False,
+    p = perceive_roadmap(toy_scene, rm, task, make_vlm("oracle"), PerceiveConfig(render_size=32), progress=False,
                  require_all=False)
     assert p.counts()["buoy"] == 0 and p.counts()["boat"] >= 1
 
@@ -191,7 +191,7 @@ def _scene_perception(name):
                 pois.append(POI(label, poi.relation))
     roadmap = build_roadmap(scene, RoadmapConfig(n_samples=400))
     config = PerceiveConfig(render_size=128)
-    perception = perceive(scene, roadmap, Task((), tuple(pois)), oracle, config, progress=False, require_all=False)
+    perception = perceive_roadmap(scene, roadmap, Task((), tuple(pois)), oracle, config, progress=False, require_all=False)
     # as plan() does: judge-guided refinement where a POI has no candidate (the single Poisson
     # pass leaves too few nodes near small objects: e.g. the stadium's goals, the city's red car)
     roadmap, perception = refine(scene, roadmap, perception, oracle, config, rounds=3, progress=False)

@@ -7,7 +7,7 @@ import pytest
 import trimesh
 from conftest import BLUE, GREEN, RED, YELLOW, build_toy_scene, quad, quadrant_texture
 
-from vlmplan.render import VIEW_NAMES, Camera, View, composite, render, render_many, six_views
+from vlmplan.render import VIEW_NAMES, Camera, View, composite, render_view, render_many, six_views
 from vlmplan.scenes import SceneBuilder
 
 COLOURS = {"red": RED, "blue": BLUE, "green": GREEN, "yellow": YELLOW}
@@ -34,7 +34,7 @@ def on_triangle(scene, face: int, point: np.ndarray) -> bool:
 @pytest.fixture(scope="module")
 def toy_view(toy_scene):
     cam = Camera.look_at((6.0, -7.0, 4.0), (0.0, 0.0, 1.0), fov_y_deg=60.0, width=64, height=48)
-    return render(toy_scene, cam)
+    return render_view(toy_scene, cam)
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +110,7 @@ def test_render_many_equals_single_renders(toy_scene):
     b = Camera.look_at((5.0, 5.0, 3.0), (-2.0, 1.5, 1.0), fov_y_deg=40.0, width=10, height=30)
     many = render_many(toy_scene, [a, b], names=["a", "b"])
     for view, cam in zip(many, [a, b]):
-        one = render(toy_scene, cam)
+        one = render_view(toy_scene, cam)
         assert view.rgb.shape == (cam.height, cam.width, 3)
         assert np.array_equal(view.face_id, one.face_id) and np.array_equal(view.rgb, one.rgb)
         assert np.array_equal(view.depth, one.depth)
@@ -129,7 +129,7 @@ def wall_scene(texture: np.ndarray):
 
 def wall_view(texture: np.ndarray, size: int = 40):
     # camera at the origin looking +x with z up: image right is -y (= +u), image up is +z (= +v)
-    return render(wall_scene(texture), Camera.from_direction((0, 0, 0), (1, 0, 0), (0, 0, 1), 90.0, size, size))
+    return render_view(wall_scene(texture), Camera.from_direction((0, 0, 0), (1, 0, 0), (0, 0, 1), 90.0, size, size))
 
 
 def quadrants(view) -> dict[str, str]:
@@ -170,7 +170,7 @@ def test_two_colour_texture_halves():
 def test_toy_sign_texture_reads_left_to_right(toy_scene):
     # the sign (y = -2, facing -y) seen from the front: u along +x is image right
     cam = Camera.from_direction((0.0, -3.0, 1.5), (0.0, 1.0, 0.0), (0, 0, 1), 90.0, 32, 32)
-    view = render(toy_scene, cam)
+    view = render_view(toy_scene, cam)
     assert np.all(view.object_id[8:24, 8:24] == toy_scene.object("sign").index)
     assert quadrants(view) == {"top left": "green", "top right": "yellow",
                                "bottom left": "red", "bottom right": "blue"}
@@ -178,7 +178,7 @@ def test_toy_sign_texture_reads_left_to_right(toy_scene):
 
 def test_untextured_faces_use_their_colour(toy_scene):
     cam = Camera.from_direction((2.0, -3.0, 1.0), (0.0, 1.0, 0.0), (0, 0, 1), 20.0, 16, 16)
-    view = render(toy_scene, cam)
+    view = render_view(toy_scene, cam)
     assert np.all(view.object_id == toy_scene.object("boat").index)
     r, g, b = view.rgb.reshape(-1, 3).astype(float).T
     assert np.all(r > 3 * g) and np.all(r > 3 * b) and np.all(r > 100)
@@ -261,7 +261,7 @@ def test_composite_of_four_views_is_two_by_two(six_box_scene):
 def test_underwater_background_differs_from_sky():
     air, water = build_toy_scene("air"), build_toy_scene("water")
     up = Camera.from_direction((0.0, 0.0, 6.0), (0.0, 0.0, 1.0), (0, 1, 0), 90.0, 16, 16)
-    va, vw = render(air, up), render(water, up)
+    va, vw = render_view(air, up), render_view(water, up)
     assert np.all(va.object_id == -1) and np.all(vw.object_id == -1)
     diff = np.abs(va.rgb.astype(int) - vw.rgb.astype(int)).mean()
     assert diff > 30
@@ -270,7 +270,7 @@ def test_underwater_background_differs_from_sky():
     assert vw.rgb.mean() < va.rgb.mean()  # darker water
     # surfaces are hazed under water: the boat is less red
     cam = Camera.look_at((2.0, -6.0, 1.0), (2.0, 0.0, 1.0), width=16, height=16, fov_y_deg=10.0)
-    ba, bw = render(air, cam).rgb.reshape(-1, 3).astype(float), render(water, cam).rgb.reshape(-1, 3).astype(float)
+    ba, bw = render_view(air, cam).rgb.reshape(-1, 3).astype(float), render_view(water, cam).rgb.reshape(-1, 3).astype(float)
     assert (ba[:, 0] - ba[:, 2]).mean() > (bw[:, 0] - bw[:, 2]).mean() + 20
 
 

@@ -13,7 +13,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from plan_scene import build_yard  # noqa: E402
 
 from vlmplan.errors import InfeasibleRoute
-from vlmplan.perceive import PerceiveConfig, perceive
+from vlmplan.perceive import PerceiveConfig, perceive_roadmap
 from vlmplan.prm import RoadmapConfig, build_roadmap
 from vlmplan.route import build_route
 from vlmplan.task import POI, Task
@@ -25,7 +25,7 @@ def setup():
     scene = build_yard()
     task = Task((POI("van", "in_front"), POI("crate", "over")), (POI("tower", "around"),))
     roadmap = build_roadmap(scene, RoadmapConfig(n_samples=300, spacing_frac=0.09))
-    perception = perceive(scene, roadmap, task, OracleJudge(), PerceiveConfig(render_size=64), progress=False)
+    perception = perceive_roadmap(scene, roadmap, task, OracleJudge(), PerceiveConfig(render_size=64), progress=False)
     return scene, task, roadmap, perception
 
 

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from vlmplan.render import Camera, render, six_views
+from vlmplan.render import Camera, render_view, six_views
 from vlmplan.scenes import SceneBuilder
 from vlmplan.errors import SegmenterError
 from vlmplan.segment import best_view, segmentation_from_mask
@@ -36,7 +36,7 @@ HALF = plate_scene(True)
 
 
 def view_from(scene, eye, target=(0, 0, 1), size=SIZE):
-    return render(scene, Camera.look_at(eye, target, fov_y_deg=90.0, width=size, height=size))
+    return render_view(scene, Camera.look_at(eye, target, fov_y_deg=90.0, width=size, height=size))
 
 
 def test_full_view_is_salient():

@@ -8,7 +8,7 @@ import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vlmplan.render import Camera, render
+from vlmplan.render import Camera, render_view
 from vlmplan.scenes import SceneBuilder
 from vlmplan.segment.ground_truth import GroundTruthSegmenter
 from vlmplan.segment.vlm_box import VlmBoxSegmenter, box_pixels
@@ -27,7 +27,7 @@ def scene():
 
 
 SCENE = scene()
-VIEW = render(SCENE, Camera.look_at((0, -4, 1), (0, 0, 1), fov_y_deg=90.0, width=SIZE, height=SIZE))
+VIEW = render_view(SCENE, Camera.look_at((0, -4, 1), (0, 0, 1), fov_y_deg=90.0, width=SIZE, height=SIZE))
 CUBE = VIEW.object_id == SCENE.object("cube").index
 
 
@@ -64,7 +64,7 @@ def test_needs_no_annotations():
     bare = SceneBuilder("bare")
     bare.add(trimesh.creation.box((1.0, 1.0, 1.0)).apply_translation((0, 0, 1)))
     sc = bare.build()
-    v = render(sc, Camera.look_at((0, -4, 1), (0, 0, 1), fov_y_deg=90.0, width=SIZE, height=SIZE))
+    v = render_view(sc, Camera.look_at((0, -4, 1), (0, 0, 1), fov_y_deg=90.0, width=SIZE, height=SIZE))
     assert not sc.objects
     s = SEG.segment(v, "the box", sc, jd(_tight_box(np.isfinite(v.depth))), 0)
     assert s.saliency > 0.9

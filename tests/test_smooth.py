@@ -13,7 +13,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from plan_scene import build_yard  # noqa: E402
 
 from vlmplan.geometry import collider
-from vlmplan.perceive import PerceiveConfig, check_position, perceive
+from vlmplan.perceive import PerceiveConfig, check_position, perceive_roadmap
 from vlmplan.prm import RoadmapConfig, build_roadmap
 from vlmplan.route import build_route
 from vlmplan.smooth import SmoothConfig, simplify, smooth_route, turning_angles
@@ -29,7 +29,7 @@ def setup():
     task = Task((POI("crate", "over"), POI("tower", "around")), (POI("van", "in_front"),))
     roadmap = build_roadmap(scene, RoadmapConfig(n_samples=300, spacing_frac=0.09))
     judge = OracleJudge()
-    perception = perceive(scene, roadmap, task, judge, PCFG, progress=False)
+    perception = perceive_roadmap(scene, roadmap, task, judge, PCFG, progress=False)
     rt = build_route(scene, roadmap, perception, method="dp")
     return scene, task, roadmap, judge, rt
 

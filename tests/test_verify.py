@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vlmplan.perceive import PerceiveConfig, perceive, refine
+from vlmplan.perceive import PerceiveConfig, perceive_roadmap, refine
 from vlmplan.prm import RoadmapConfig, build_roadmap
 from vlmplan.relations import relation_holds
 from vlmplan.route import build_route
@@ -27,7 +27,7 @@ def roadmap(toy_scene):
 def eager(toy_scene, roadmap):
     vlm = make_vlm("oracle")
     cfg = PerceiveConfig(render_size=SIZE, gate=False, lazy=False)
-    p = perceive(toy_scene, roadmap, TASK, vlm, cfg, progress=False, require_all=False)
+    p = perceive_roadmap(toy_scene, roadmap, TASK, vlm, cfg, progress=False, require_all=False)
     rm, p = refine(toy_scene, roadmap, p, vlm, cfg, rounds=3, progress=False)
     return rm, p, build_route(toy_scene, rm, p, method="dp"), vlm.usage.calls
 
@@ -64,7 +64,7 @@ def test_without_refinement_the_lazy_route_is_the_eager_optimum(toy_scene):
     rm = build_roadmap(toy_scene, RoadmapConfig(n_samples=200, spacing=2.0))
     task = Task((POI("buoy"),), (POI("sign", "around"),))
     vlm_e, vlm_l = make_vlm("oracle"), make_vlm("oracle")
-    p = perceive(toy_scene, rm, task, vlm_e, PerceiveConfig(render_size=SIZE, gate=False), progress=False)
+    p = perceive_roadmap(toy_scene, rm, task, vlm_e, PerceiveConfig(render_size=SIZE, gate=False), progress=False)
     rt_e = build_route(toy_scene, rm, p, method="dp")
     _, pl, rt_l = perceive_and_route(toy_scene, rm, task, vlm_l, PerceiveConfig(render_size=SIZE, verify=False),
                                      refine_rounds=0, method="dp")

@@ -6,9 +6,9 @@ a free-space roadmap, an exact solver orders the visits, VLM-checked smoothing s
 path, and a JAX optimiser makes it a timed Bezier curve with the camera on each POI.
 
 The public names below are loaded on first use, so ``import vlmplan`` stays light (no torch,
-transformers, openai, jax or meshcat until a function needs them). Stage functions whose name is
-also a module's (``vlmplan.perceive.perceive``, ``vlmplan.render.render``) are exported as
-``perceive_roadmap`` and ``render_view``, because a submodule import would otherwise shadow them.
+transformers, openai, jax or meshcat until a function needs them). No stage function shares its
+module's name (``perceive.perceive_roadmap``, ``route.build_route``, ``render.render_view``), so a
+submodule import never shadows one.
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ import numpy as np
 from .orient import max_yaw_rate
 from .eval.truth import apparent_size_deg
 from .relations import Box, box_distance, relation_truth
-from .render import Camera, View, render
+from .render import Camera, View, render_view
 from .segment import SALIENCY_THRESHOLD
 from .segment.ground_truth import GroundTruthSegmenter
 
@@ -72,7 +72,7 @@ def ground_truth_visits(scene, task, visit_positions, visit_directions, size=(51
             out.append({"poi": poi.name, "seen": None, "relation_ok": None, "saliency": None, "distance_m": None,
                         "apparent_size_deg": None, "view": None})
             continue
-        view = render(scene, keyframe_camera(p, d, size, fov_y_deg))
+        view = render_view(scene, keyframe_camera(p, d, size, fov_y_deg))
         s = seg.segment(view, obj.name, scene)
         truth = relation_truth(np.asarray(p)[None], Box.of(obj), poi.relation)
         ok = None if truth is None else bool(truth[0])

@@ -134,7 +134,7 @@ def is_candidate(judgement: Judgement, seg, threshold: float = SALIENCY_THRESHOL
     return bool(judgement.yes and seg is not None and seg.saliency > threshold)
 
 
-def perceive(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: PerceiveConfig = PerceiveConfig(),
+def perceive_roadmap(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: PerceiveConfig = PerceiveConfig(),
              segmenter: Segmenter | None = None, request: str | None = None, progress: bool = True,
              require_all: bool = True, previous: Perception | None = None) -> Perception:
     """Judge every roadmap node for every POI of the task (see the module docstring).
@@ -272,7 +272,7 @@ def refine(scene: Scene, roadmap: Roadmap, perception: Perception, vlm: VLM, con
         roadmap, added = extend_roadmap(scene, roadmap, pts)
         if len(added) == 0:
             continue
-        perception = perceive(scene, roadmap, perception.task, vlm, config, segmenter, request, progress,
+        perception = perceive_roadmap(scene, roadmap, perception.task, vlm, config, segmenter, request, progress,
                               require_all=False, previous=perception)
     return roadmap, perception
 
@@ -327,5 +327,3 @@ def check_pois(scene: Scene, position, pois, vlm: VLM, segmenter: Segmenter | No
     return True, targets
 
 
-perceive_roadmap = perceive
-"""Alias exported as ``vlmplan.perceive_roadmap``."""

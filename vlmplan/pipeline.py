@@ -22,7 +22,7 @@ from .errors import NoCandidates, TaskError
 from .geometry import collider
 from .metrics import clip_scores, ground_truth_visits, plan_metrics
 from .orient import camera_schedule, camera_targets, dwell_times, yaw_rate_scale
-from .perceive import perceive, refine
+from .perceive import perceive_roadmap, refine
 from .plan_config import ABLATIONS, PlanConfig, check_seed, choose_vehicle, load_config, resolve_position
 from .plan_result import PLAN_VERSION, Plan, load_plan
 from .prm import build_roadmap
@@ -109,7 +109,7 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
                 progress=progress)
     else:
         with _timed(timings, "perceive"):
-            perception = perceive(scene, roadmap, task, vlm, config.perceive, segmenter, request=request,
+            perception = perceive_roadmap(scene, roadmap, task, vlm, config.perceive, segmenter, request=request,
                                   progress=progress, require_all=False)
             if config.refine_rounds > 0:
                 roadmap, perception = refine(scene, roadmap, perception, vlm, config.perceive, config.refine_rounds,

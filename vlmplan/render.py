@@ -133,7 +133,7 @@ class View:
     """View label (+X, ... for the six views)."""
 
 
-def render(scene: Scene, camera: Camera) -> View:
+def render_view(scene: Scene, camera: Camera) -> View:
     """Ray-cast one view of ``scene``."""
     return render_many(scene, [camera])[0]
 
@@ -322,5 +322,3 @@ def save_png(image: np.ndarray, path) -> None:
 
     Image.fromarray(np.asarray(image, np.uint8)).save(path)
 
-render_view = render
-"""Alias exported as ``vlmplan.render_view``."""

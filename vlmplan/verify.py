@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import NoCandidates
 from .locate import PointPool, mask_points, mask_target, relation_possible, relation_viewpoints
-from .perceive import Candidate, Perception, PerceiveConfig, perceive, refine
+from .perceive import Candidate, Perception, PerceiveConfig, perceive_roadmap, refine
 from .prm import Roadmap, extend_roadmap, refinement_samples
 from .render import six_views
 from .route import Route, build_route
@@ -189,7 +189,7 @@ def perceive_and_route(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, con
     segmenter = make_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec))
     route_kw = dict(start=start, end=end, method=method, seed=seed, distinct_viewpoints=distinct_viewpoints)
     if not config.gate or getattr(segmenter, "needs_judgement", False):
-        perception = perceive(scene, roadmap, task, vlm, config, segmenter, request=request, progress=progress,
+        perception = perceive_roadmap(scene, roadmap, task, vlm, config, segmenter, request=request, progress=progress,
                               require_all=False)
         if refine_rounds > 0:
             roadmap, perception = refine(scene, roadmap, perception, vlm, config, refine_rounds, segmenter=segmenter,

@@ -87,7 +87,7 @@ def run_baseline(spec: RunSpec) -> RunResult:
 def stage_one(scene, spec: RunSpec, config):
     """Stage I as ``plan()`` runs it (extraction, roadmap, perception and refinement):
     (vlm, task, roadmap, perception)."""
-    from ..perceive import perceive, refine
+    from ..perceive import perceive_roadmap, refine
     from ..pipeline import extract_task
     from ..prm import build_roadmap
     from ..segment import default_segmenter_spec, make_segmenter
@@ -97,7 +97,7 @@ def stage_one(scene, spec: RunSpec, config):
     config = dataclasses.replace(config, roadmap=dataclasses.replace(config.roadmap, seed=spec.seed))
     task = extract_task(vlm, spec.request, task_of(spec), scene)
     roadmap = build_roadmap(scene, config.roadmap)
-    perception = perceive(scene, roadmap, task, vlm, config.perceive, segmenter, request=spec.request,
+    perception = perceive_roadmap(scene, roadmap, task, vlm, config.perceive, segmenter, request=spec.request,
                           progress=False, require_all=False)
     if config.refine_rounds > 0:
         roadmap, perception = refine(scene, roadmap, perception, vlm, config.perceive, config.refine_rounds,
