@@ -37,6 +37,7 @@ _CAUSES = {
     errno.EACCES: "permission denied",
     errno.EPERM: "operation not permitted",
     errno.ENOTDIR: "a path component is a file, not a folder",
+    errno.EEXIST: "a file is in the way of a folder on its path",
     errno.EISDIR: "it is a folder",
     errno.ENAMETOOLONG: "file name too long",
 }

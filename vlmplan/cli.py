@@ -124,8 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     root = logging.getLogger()
     root.addHandler(handler)  # log records wait for the run's end (no lines between the error and the shell)
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("default")
+        with warnings.catch_warnings(record=True) as caught:  # the interpreter's filters, recorded for later
             code = commands[args.command](args)
     except VlmplanError as e:
         return _fail(f"vlmplan: error: {_one_line(e)}", 2)
@@ -336,7 +335,7 @@ def _bench(args) -> int:
                  "--replan-every": args.replan_every, "--vlm-opt": args.vlm_opt or None}
     given = [k for k, v in soak_only.items() if v is not None]
     if given and args.what != "soak":
-        raise VlmplanError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for `vlmplan bench soak`")
+        raise VlmplanError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for 'vlmplan bench soak'")
     if args.what == "soak":
         return _soak(args)
     if args.what == "builtins":
@@ -352,7 +351,7 @@ def _bench(args) -> int:
         print(builtins.format_table(rows))
         return 0
     if args.scene or args.samples or args.out:
-        raise VlmplanError("--scene, --samples and --out are for `vlmplan bench builtins` and `vlmplan bench soak`")
+        raise VlmplanError("--scene, --samples and --out are for 'vlmplan bench builtins' and 'vlmplan bench soak'")
     print(bench.run(args.what))
     return 0
 

@@ -12,12 +12,17 @@ from ..errors import SceneError
 from .sidecar import UNITS_TO_M, UP_TO_Z
 
 
+MIN_POINTS = 100
+"""Fewer points than this do not describe a surface to inspect."""
+
+
 def read_points(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    try:
-        arr = np.load(path) if path.suffix.lower() == ".npy" else np.loadtxt(path, ndmin=2)
-    except Exception as e:
-        raise SceneError(f"cannot read point cloud {path}: {e}") from None
-    arr = np.asarray(arr, float)
+    try:  # allow_pickle=False: a point cloud is numbers, never Python objects
+        arr = np.load(path, allow_pickle=False) if path.suffix.lower() == ".npy" else np.loadtxt(path, ndmin=2)
+        arr = np.asarray(arr, float)
+    except Exception as e:  # numpy raises several types for broken files
+        raise SceneError(f"cannot read point cloud {path}: {' '.join(str(e).split())[:200]}; it must hold "
+                         "numbers, x y z (r g b) per point") from None
     if arr.ndim != 2 or arr.shape[1] < 3:
         raise SceneError(f"point cloud {path} must be (N, 3) or (N, 6) with RGB; got {arr.shape}")
     rgb = None
@@ -33,6 +38,7 @@ def points_to_raw(points_rgb, side: dict, pitch: float | None = None) -> dict:
         raise SceneError("the point cloud is empty")
     if not np.isfinite(points).all():
         raise SceneError("the point cloud has non-finite coordinates")
+    check_spread(points)
     points = points @ UP_TO_Z[side["up"]].T * UNITS_TO_M[side["units"]]
     side = {**side, "up": "z", "units": "m"}  # already converted
     mesh, face_rgb = voxelize_points(points, rgb, pitch)
@@ -40,6 +46,19 @@ def points_to_raw(points_rgb, side: dict, pitch: float | None = None) -> dict:
                 face_node=np.zeros(len(mesh.faces), np.int32), node_names=[("points",)],
                 face_part=np.zeros(len(mesh.faces), np.int32), part_solid=np.array([False]),
                 converted=True)
+
+
+def check_spread(points: np.ndarray) -> None:
+    """SceneError when the points cannot make a scene: too few, all at one spot, or all on a line."""
+    distinct = len(np.unique(np.round(points, 9), axis=0))
+    if distinct < MIN_POINTS:
+        raise SceneError(f"the point cloud has {distinct} distinct points; a scan needs at least {MIN_POINTS} "
+                         "to mesh into a surface")
+    centred = points - points.mean(axis=0)
+    s = np.linalg.svd(centred[:: max(1, len(points) // 20000)], compute_uv=False)
+    if s[0] <= 1e-12 or s[1] <= 1e-9 * s[0]:
+        raise SceneError("the point cloud's points all lie on one line (collinear); a scan of a surface spreads "
+                         "in at least two directions")
 
 
 def voxelize_points(points: np.ndarray, rgb: np.ndarray | None = None, pitch: float | None = None):

@@ -154,7 +154,7 @@ def _stl(path: Path, head: bytes, size: int) -> None:
         raise _not_format(path, "STL", head)
     (n,) = struct.unpack_from("<I", head, 80)
     if size < 84 + 50 * n:
-        if 84 + 50 * n > 1.5 * size + 1000 and not head.isascii():
+        if 84 + 50 * n > 100 * size:  # a count no cut-short copy of this file could have: another format
             raise _not_format(path, "STL", head)
         raise SceneError(f"{path} is truncated: its header counts {n:,} triangles ({84 + 50 * n:,} bytes), "
                          f"the file has {size:,} bytes; export it again")

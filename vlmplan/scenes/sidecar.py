@@ -120,7 +120,7 @@ def _check_values(path: Path, side: dict) -> None:
             raise _bad(path, f"{where}.front", "a non-zero direction [x, y, z] (a front of zero length has no side)",
                        front)
         if "bounds" in spec and not _box(spec["bounds"]):
-            raise _bad(path, f"{where}.bounds", "[[x_min, y_min, z_min], [x_max, y_max, z_max]] with min < max",
+            raise _bad(path, f"{where}.bounds", "two opposite corners [[x, y, z], [x, y, z]] of a box with volume",
                        spec["bounds"])
 
 

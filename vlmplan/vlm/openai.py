@@ -268,6 +268,9 @@ class OpenAIVLM(PromptedVLM):
             except openai.BadRequestError as e:
                 raise ApiError(f"{self._where()}: request rejected (HTTP 400): "
                                f"{self._scrub(one_line(server_message(e)))}") from None
+            except openai.NotFoundError as e:
+                raise ApiError(f"{self._where()}: HTTP 404: {self._scrub(one_line(server_message(e)))} (check the "
+                               "model name, --vlm openai:<model>, and --base-url, which ends in /v1)") from None
             except openai.APIStatusError as e:
                 if not (e.status_code in (408, 409, 429) or e.status_code >= 500):
                     raise ApiError(f"{self._where()}: HTTP {e.status_code}: "
@@ -284,6 +287,8 @@ class OpenAIVLM(PromptedVLM):
                                f"(HTTP {e.status_code})") from None
             except openai.OpenAIError as e:
                 raise ApiError(f"{self._where()}: {self._scrub(one_line(type(e).__name__ + ': ' + str(e)))}") from None
+            except ValueError:  # a body that is not JSON (the SDK lets json's error through): a proxy's page?
+                last = "replies that are not JSON (a proxy's error page, or --base-url is not an OpenAI-compatible API)"
             else:
                 return self._reply(resp)
             if attempt < self.max_retries:
