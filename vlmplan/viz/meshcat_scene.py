@@ -14,6 +14,35 @@ POI_COLOURS = np.array([[0.90, 0.10, 0.10], [0.10, 0.45, 0.90], [0.10, 0.70, 0.2
                         [0.60, 0.20, 0.80], [0.05, 0.75, 0.75], [0.85, 0.30, 0.55], [0.45, 0.45, 0.10]])
 
 
+def _start_loopback_server():
+    """(process, zmq_url) of a new meshcat server (vlmplan.viz.meshcat_server: loopback only)."""
+    import atexit
+    import os
+    import subprocess
+    import sys
+
+    from meshcat.servers.zmqserver import match_zmq_url
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # finds this vlmplan
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")]))}
+    proc = subprocess.Popen([sys.executable, "-u", "-m", "vlmplan.viz.meshcat_server"], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+    line = ""
+    while "zmq_url" not in line:
+        line = proc.stdout.readline().decode("utf-8", "replace").strip()
+        if proc.poll() is not None:
+            raise RuntimeError(f"the meshcat server exited at start (status {proc.returncode})")
+    proc.stdout.readline()  # web_url=...
+
+    def stop(p=proc):
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+    atexit.register(stop)
+    return proc, match_zmq_url(line)
+
+
 def poi_colour(i: int) -> np.ndarray:
     return POI_COLOURS[i % len(POI_COLOURS)]
 
@@ -24,16 +53,26 @@ def _hex(rgb) -> int:
 
 
 class Viewer:
-    """A meshcat visualizer that shuts its server down when closed."""
+    """A meshcat visualizer that shuts its server down when closed.
 
-    def __init__(self, quiet: bool = True):
+    By default it starts its own meshcat server, which listens on the loopback interface only
+    (127.0.0.1: zmq and the web page), so nobody else on the network can see or drive it. To use a
+    server elsewhere, start one yourself and pass its ``zmq_url`` (e.g. ``tcp://10.0.0.5:6000``).
+    """
+
+    def __init__(self, quiet: bool = True, zmq_url: str | None = None):
         import contextlib
         import io
 
         import meshcat
 
+        proc = None
+        if zmq_url is None:
+            proc, zmq_url = _start_loopback_server()
         with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
-            self.vis = meshcat.Visualizer()
+            self.vis = meshcat.Visualizer(zmq_url=zmq_url)
+        if proc is not None:
+            self.vis.window.server_proc = proc  # ours to stop (close())
         self.root = self.vis["vlmplan"]
         """Everything is drawn under this node, shifted so the scene's centre is at the origin
         (meshcat's orbit camera turns about the origin)."""
