@@ -1,4 +1,4 @@
-"""The `vlmplan` command: demo, plan, scenes, export, bench.
+"""The `vlmplan` command: demo, plan, scenes, export, bench, winrate, ablate, baselines, sft-data, sft-train.
 
 Failure is designed (docs/errors.md): a user mistake, a bad file, a refused key or a full disk
 prints **one line** on stderr, ``vlmplan: error: <what is wrong; what would be right>``, and exits
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import VlmplanError
 from .config_check import MAX_SEED
+from .errors import VlmplanError
 
 DEMO_SCENE = "harbor"
 
@@ -53,6 +53,10 @@ def _count(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {value}")
     return value
+
+
+def _count_or_zero(text: str) -> int:
+    return 0 if text.strip() == "0" else _count(text)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -98,7 +102,7 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmarks, printed as figures and ratios")
     b.add_argument("what", nargs="?", default="all", help="route, trajopt, render, all, builtins (every built-in "
                    "request planned with the oracle and graded per POI) or soak (many small random plans, each "
-                   "checked against the mesh, its route and a replan)")
+                   "checked against the mesh, its route and a replan), calls, vlm or plan (docs/experiments.md)")
     b.add_argument("--scene", action="append", default=None, help="builtins, soak: only these scenes (repeatable)")
     b.add_argument("--samples", type=_count, default=None, help="builtins: roadmap samples (default 800); "
                    "soak: the largest roadmap drawn (default 120)")
@@ -113,12 +117,61 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--segmenter", help="soak: segmenter spec (default: the judge's)")
     b.add_argument("--replan-every", type=_count, default=None,
                    help="soak: replan every k-th plan and compare plan.json (default 1: all)")
+
+    from .sft.commands import add_parsers as add_sft_parsers
+
+    add_sft_parsers(sub)  # sft-data, sft-train
+    _eval_parsers(sub)
     return p
+
+
+def _eval_parsers(sub) -> None:
+    """winrate (Table I), ablate (Table II), baselines (Table III): resumable sweeps (vlmplan.eval)."""
+    helps = {"winrate": "Table I: spatial-relation win rate of judges on the labelled protocol",
+             "ablate": "Table II: ablation sweep (one plan per scene x request x variant x seed)",
+             "baselines": "Table III: oracle-waypoints, prm-vlm, greedy and ours"}
+    for name, text in helps.items():
+        c = sub.add_parser(name, help=text, description=text + "; rerun with the same --out to resume")
+        c.add_argument("--vlm", action="append", required=True, help="judge spec (repeatable for winrate)")
+        c.add_argument("--scene", action="append", required=True, help="built-in name or mesh path (repeatable)")
+        c.add_argument("--out", required=True, help="output directory")
+        c.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool or Ray")
+        c.add_argument("--workers", type=_count, default=1, help="local worker processes (default 1)")
+        c.add_argument("--address", help="Ray cluster address (default: a local instance)")
+        c.add_argument("--cache", help="disk cache directory for prompted judges' replies (default $VLMPLAN_CACHE)")
+        if name == "winrate":
+            c.add_argument("--samples", type=_count, default=35, help="samplings per relation and scene (paper: 35)")
+            c.add_argument("--seed", type=_seed, default=0, help="protocol and judge seed")
+            c.add_argument("--render-size", type=_count, default=256, help="pixels a side of each view")
+            c.add_argument("--extraction", type=_count_or_zero, default=20,
+                           help="generated requests per scene for the POI-extraction check (0: skip)")
+            continue
+        g = c.add_mutually_exclusive_group()
+        g.add_argument("--task", help="a task file (JSON/YAML) instead of the scene's built-in requests")
+        g.add_argument("--requests", type=_count, help="N requests generated from the scene's annotated objects")
+        c.add_argument("--seeds", type=_count, default=1, help="seeds 0..K-1 per request (default 1)")
+        c.add_argument("--samples", type=_count, help="roadmap samples (default 800)")
+        c.add_argument("--config", help="a PlanConfig file (JSON or YAML)")
+        c.add_argument("--segmenter", help="segmenter spec (default: the judge's)")
+        if name == "ablate":
+            c.add_argument("--variants", default="full,no_smoothing,no_simplify_no_smoothing,low_resolution",
+                           help="comma-separated: full, no_smoothing, no_simplify_no_smoothing, low_resolution, paper_mode")
+        else:
+            c.add_argument("--methods", default="oracle-waypoints,prm-vlm,greedy,ours",
+                           help="comma-separated: oracle-waypoints, prm-vlm, greedy, ours")
+
+
+def _eval_command(args) -> int:
+    from .eval.commands import COMMANDS
+
+    return COMMANDS[args.command](args)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    commands = {"demo": _demo, "plan": _plan, "scenes": _scenes, "export": _export, "bench": _bench}
+    commands = {"demo": _demo, "plan": _plan, "scenes": _scenes, "export": _export, "bench": _bench,
+                "sft-data": _sft_data, "sft-train": _sft_train,
+                "winrate": _eval_command, "ablate": _eval_command, "baselines": _eval_command}
     records: list[logging.LogRecord] = []
     handler = _Collect(records)
     root = logging.getLogger()
@@ -145,9 +198,23 @@ def main(argv: list[str] | None = None) -> int:
                      "VLMPLAN_TRACEBACK=1 shows where)", 3)
     finally:
         root.removeHandler(handler)
-    for line in dict.fromkeys([*(str(w.message) for w in caught), *(r.getMessage() for r in records)]):
+    # a user reads vlmplan's own warnings; libraries' deprecation and resource notices are for developers
+    ours = [w for w in caught if not issubclass(w.category, (DeprecationWarning, PendingDeprecationWarning, ResourceWarning))]
+    for line in dict.fromkeys([*(str(w.message) for w in ours), *(r.getMessage() for r in records)]):
         print(f"vlmplan: warning: {_one_line(line)}", file=sys.stderr)
     return code
+
+
+def _sft_data(args) -> int:
+    from .sft.commands import run_sft_data
+
+    return run_sft_data(args)
+
+
+def _sft_train(args) -> int:
+    from .sft.commands import run_sft_train
+
+    return run_sft_train(args)
 
 
 class _Collect(logging.Handler):
@@ -325,7 +392,7 @@ def _bench(args) -> int:
     from .experiments import bench
     from .scenes import scene_names
 
-    valid = ("route", "trajopt", "render", "all", "builtins", "soak")
+    valid = ("route", "trajopt", "render", "all", "builtins", "soak", "calls", "vlm", "plan")
     if args.what not in valid:
         raise VlmplanError(f"unknown benchmark {args.what!r}; valid: {', '.join(valid)}")
     for s in args.scene or ():
@@ -350,8 +417,11 @@ def _bench(args) -> int:
             atomic.write_text(args.out, builtins.to_csv(rows))
         print(builtins.format_table(rows))
         return 0
+    if args.what in ("calls", "vlm", "plan"):  # vlmplan.experiments.bench.run_named checks its own options
+        print(bench.run_named(args.what, scenes=args.scene, n_samples=args.samples, out=args.out))
+        return 0
     if args.scene or args.samples or args.out:
-        raise VlmplanError("--scene, --samples and --out are for 'vlmplan bench builtins' and 'vlmplan bench soak'")
+        raise VlmplanError("--scene, --samples and --out are for 'vlmplan bench builtins | soak | calls | vlm | plan'")
     print(bench.run(args.what))
     return 0
 

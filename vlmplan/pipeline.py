@@ -34,6 +34,7 @@ from .segment import Segmenter, default_segmenter_spec, make_segmenter
 from .smooth import smooth_route
 from .task import Task, check_request
 from .trajopt import optimize_with_dwells
+from .verify import perceive_and_route
 from .vehicles import get_vehicle
 from .vlm import VLM, make_vlm
 
@@ -75,13 +76,16 @@ def extract_task(vlm: VLM, request: str | None, task: Task | None, scene: Scene)
 
 def plan(scene: Scene | str, request: str | None = None, task: Task | None = None, vlm: VLM | str = "oracle",
          config: PlanConfig = PlanConfig(), seed: int = 0, progress: bool = True,
-         segmenter: Segmenter | str | None = None, **vlm_options) -> Plan:
+         segmenter: Segmenter | str | None = None, select=None, **vlm_options) -> Plan:
     """Plan an inspection flight for ``request`` (or a ready ``task``) in ``scene``.
 
     vlm: a backend spec or instance (vlmplan.vlm); vlm_options go to make_vlm. segmenter: a spec
     or instance (vlmplan.segment); by default ``ground-truth`` for the oracle and sim judges and
     ``groundedsam`` (its weights must be on disk) for real ones. By default the flight takes off
     from and lands at the scene's home when it has one (``config.start`` / ``config.end``).
+    select: optional ``select(scene, perception) -> perception`` applied after Stage I, before
+    routing; the planner never sets it (evaluation baselines do, e.g. vlmplan.eval.baselines'
+    oracle-waypoints, which keeps one ground-truth viewpoint per POI as a user would choose).
     """
     timings: dict[str, float] = {}
     seed = check_seed(seed)
@@ -97,28 +101,38 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         task = extract_task(vlm, request, task, scene)
     with _timed(timings, "roadmap"):
         roadmap = build_roadmap(scene, config.roadmap)
-    with _timed(timings, "perceive"):
-        perception = perceive(scene, roadmap, task, vlm, config.perceive, segmenter, request=request,
-                              progress=progress, require_all=False)
-        if config.refine_rounds > 0:
-            roadmap, perception = refine(scene, roadmap, perception, vlm, config.perceive, config.refine_rounds,
-                                         segmenter=segmenter, request=request, progress=progress, seed=seed)
-        for p, cs in zip(task.pois, perception.candidates):
-            if not cs:
-                raise NoCandidates(p.name, p.relation, roadmap.n)
-    with _timed(timings, "route"):
-        rt = build_route(scene, roadmap, perception, start=start, end=end, method=config.route_method, seed=seed,
-                         distinct_viewpoints=config.one_viewpoint_per_poi)
+    if config.perceive.lazy and config.perceive.gate and select is None:
+        with _timed(timings, "perceive"):  # perception and routing together (vlmplan.verify)
+            roadmap, perception, rt = perceive_and_route(
+                scene, roadmap, task, vlm, config.perceive, segmenter, request, config.refine_rounds, start=start,
+                end=end, method=config.route_method, seed=seed, distinct_viewpoints=config.one_viewpoint_per_poi,
+                progress=progress)
+    else:
+        with _timed(timings, "perceive"):
+            perception = perceive(scene, roadmap, task, vlm, config.perceive, segmenter, request=request,
+                                  progress=progress, require_all=False)
+            if config.refine_rounds > 0:
+                roadmap, perception = refine(scene, roadmap, perception, vlm, config.perceive, config.refine_rounds,
+                                             segmenter=segmenter, request=request, progress=progress, seed=seed)
+            if select is not None:
+                perception = select(scene, perception)
+            for p, cs in zip(task.pois, perception.candidates):
+                if not cs:
+                    raise NoCandidates(p.name, p.relation, roadmap.n)
+        with _timed(timings, "route"):
+            rt = build_route(scene, roadmap, perception, start=start, end=end, method=config.route_method, seed=seed,
+                             distinct_viewpoints=config.one_viewpoint_per_poi)
     with _timed(timings, "smooth"):
         sm = smooth_route(scene, rt, task, vlm, roadmap.margin, config.smooth, config.perceive, segmenter,
-                          request=request)
+                          request=request, located=perception.located)
     tcfg = config.trajopt
     tcfg = dataclasses.replace(
         tcfg, vehicle=choose_vehicle(scene, config.vehicle) if tcfg.vehicle is None else tcfg.vehicle,
         margin=roadmap.margin if tcfg.margin is None else tcfg.margin)
     yaw_max = get_vehicle(tcfg.vehicle).yaw_rate_max
     with _timed(timings, "trajopt"):
-        targets, missing = camera_targets(sm.positions, sm.pois, sm.poi_targets, rt.visits, VIEW_DIRS)
+        targets, missing = camera_targets(sm.positions, sm.pois, sm.poi_targets, rt.visits, VIEW_DIRS,
+                                          perception.located)
         warnings += missing
         dwell = dwell_times(sm.positions, sm.pois, targets, yaw_max, config.camera)
         tres = optimize_with_dwells(collider(scene), sm.positions, sm.is_poi, dwell, tcfg)
