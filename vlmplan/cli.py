@@ -437,6 +437,7 @@ def _soak(args) -> int:
     cfg = soak.SoakConfig(n=args.n or 30, seed=args.seed, scenes=tuple(args.scene or soak.SoakConfig.scenes),
                           judges=tuple(args.vlm or soak.SoakConfig.judges), vlm_options=tuple(sorted(opts.items())),
                           segmenter=args.segmenter, max_samples=args.samples or soak.SoakConfig.max_samples,
+                          min_samples=min(soak.SoakConfig.min_samples, args.samples or soak.SoakConfig.max_samples),
                           replan_every=args.replan_every or 1)
     report = soak.run_soak(cfg, out=out, progress=sys.stderr.isatty())
     print(soak.format_report(report))
