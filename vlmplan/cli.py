@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import VlmplanError
 from .config_check import MAX_SEED
+from .errors import VlmplanError
 
 DEMO_SCENE = "harbor"
 
@@ -53,6 +53,10 @@ def _count(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {value}")
     return value
+
+
+def _count_or_zero(text: str) -> int:
+    return 0 if text.strip() == "0" else _count(text)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -132,14 +136,14 @@ def _eval_parsers(sub) -> None:
         c.add_argument("--scene", action="append", required=True, help="built-in name or mesh path (repeatable)")
         c.add_argument("--out", required=True, help="output directory")
         c.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool or Ray")
-        c.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+        c.add_argument("--workers", type=_count, default=1, help="local worker processes (default 1)")
         c.add_argument("--address", help="Ray cluster address (default: a local instance)")
         c.add_argument("--cache", help="disk cache directory for prompted judges' replies (default $VLMPLAN_CACHE)")
         if name == "winrate":
-            c.add_argument("--samples", type=int, default=35, help="samplings per relation and scene (paper: 35)")
-            c.add_argument("--seed", type=int, default=0, help="protocol and judge seed")
-            c.add_argument("--render-size", type=int, default=256, help="pixels a side of each view")
-            c.add_argument("--extraction", type=int, default=20,
+            c.add_argument("--samples", type=_count, default=35, help="samplings per relation and scene (paper: 35)")
+            c.add_argument("--seed", type=_seed, default=0, help="protocol and judge seed")
+            c.add_argument("--render-size", type=_count, default=256, help="pixels a side of each view")
+            c.add_argument("--extraction", type=_count_or_zero, default=20,
                            help="generated requests per scene for the POI-extraction check (0: skip)")
             c.add_argument("--adapter", help="a LoRA adapter: also judge each hf: --vlm with it (the +SFT row)")
             c.add_argument("--allow-overlap", action="store_true",
@@ -147,9 +151,9 @@ def _eval_parsers(sub) -> None:
             continue
         g = c.add_mutually_exclusive_group()
         g.add_argument("--task", help="a task file (JSON/YAML) instead of the scene's built-in requests")
-        g.add_argument("--requests", type=int, help="N requests generated from the scene's annotated objects")
-        c.add_argument("--seeds", type=int, default=1, help="seeds 0..K-1 per request (default 1)")
-        c.add_argument("--samples", type=int, help="roadmap samples (default 800)")
+        g.add_argument("--requests", type=_count, help="N requests generated from the scene's annotated objects")
+        c.add_argument("--seeds", type=_count, default=1, help="seeds 0..K-1 per request (default 1)")
+        c.add_argument("--samples", type=_count, help="roadmap samples (default 800)")
         c.add_argument("--config", help="a PlanConfig file (JSON or YAML)")
         c.add_argument("--segmenter", help="segmenter spec (default: the judge's)")
         if name == "ablate":
@@ -176,8 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     root = logging.getLogger()
     root.addHandler(handler)  # log records wait for the run's end (no lines between the error and the shell)
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("default")
+        with warnings.catch_warnings(record=True) as caught:  # the interpreter's filters, recorded for later
             code = commands[args.command](args)
     except VlmplanError as e:
         return _fail(f"vlmplan: error: {_one_line(e)}", 2)
@@ -402,7 +405,7 @@ def _bench(args) -> int:
                  "--replan-every": args.replan_every, "--vlm-opt": args.vlm_opt or None}
     given = [k for k, v in soak_only.items() if v is not None]
     if given and args.what != "soak":
-        raise VlmplanError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for `vlmplan bench soak`")
+        raise VlmplanError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for 'vlmplan bench soak'")
     if args.what == "soak":
         return _soak(args)
     if args.what == "builtins":
@@ -421,7 +424,7 @@ def _bench(args) -> int:
         print(bench.run_named(args.what, scenes=args.scene, n_samples=args.samples, out=args.out))
         return 0
     if args.scene or args.samples or args.out:
-        raise VlmplanError("--scene, --samples and --out are for `vlmplan bench builtins | soak | calls | vlm | plan`")
+        raise VlmplanError("--scene, --samples and --out are for 'vlmplan bench builtins | soak | calls | vlm | plan'")
     print(bench.run(args.what))
     return 0
 
@@ -437,6 +440,7 @@ def _soak(args) -> int:
     cfg = soak.SoakConfig(n=args.n or 30, seed=args.seed, scenes=tuple(args.scene or soak.SoakConfig.scenes),
                           judges=tuple(args.vlm or soak.SoakConfig.judges), vlm_options=tuple(sorted(opts.items())),
                           segmenter=args.segmenter, max_samples=args.samples or soak.SoakConfig.max_samples,
+                          min_samples=min(soak.SoakConfig.min_samples, args.samples or soak.SoakConfig.max_samples),
                           replan_every=args.replan_every or 1)
     report = soak.run_soak(cfg, out=out, progress=sys.stderr.isatty())
     print(soak.format_report(report))
