@@ -130,3 +130,32 @@ def test_adapter_spec_loads_and_judges_an_unseen_scene(trained, base, data):
     assert vlm.usage.calls == len(items)
     assert vlm.usage.unparsed_answers == len(unparsed)  # random weights: failures are counted, never a 'yes'
     assert all(not (a.visible or a.relation_ok) for a in unparsed)
+
+
+def test_winrate_uses_the_adapter(trained, base, tmp_path, monkeypatch):
+    """`vlmplan winrate --vlm hf:BASE --adapter DIR` judges the protocol with the base model and with the
+    adapter (two rows), on a scene the adapter was not trained on. Small generation budget through the
+    backend's defaults would make this slow, so the test shortens replies with a patched default."""
+    import vlmplan.vlm.hf as hf
+    from plan_scene import write_yard
+    from vlmplan.cli import main
+
+    out, _ = trained
+    glb, _, _ = write_yard(tmp_path)
+    real_init = hf.HFVLM.__init__
+
+    def short(self, path, **kw):  # the defaults a test can afford on CPU
+        kw.setdefault("max_new_tokens", 16)
+        kw.setdefault("image_size", 32)
+        real_init(self, path, **kw)
+
+    monkeypatch.setattr(hf.HFVLM, "__init__", short)
+    with one_thread():
+        code = main(["winrate", "--vlm", f"hf:{base}", "--adapter", str(out), "--scene", str(glb), "--samples", "1",
+                     "--render-size", "32", "--extraction", "0", "--out", str(tmp_path / "wr")])
+    assert code == 0
+    res = json.loads((tmp_path / "wr" / "winrate.json").read_text())
+    keys = [k for k in res if k.startswith("hf:")]
+    assert len(keys) == 2 and any("+adapter=" in k for k in keys), keys
+    for k in keys:
+        assert any(isinstance(v, dict) and v.get("n", 0) > 0 for v in res[k].values())
