@@ -100,7 +100,8 @@ class FakeOpenAIServer:
     """See the module docstring. Thread-safe; start()/stop() or use as a context manager."""
 
     def __init__(self, judge_rule: JudgeRule | None = None, task: dict | None = None,
-                 delay: float = 0.0, api_key: str | None = None, model_name: str | None = None):
+                 delay: float = 0.0, api_key: str | None = None, model_name: str | None = None,
+                 on_request: Callable[[dict], bool | None] | None = None):
         self.judge_rule = judge_rule
         self.task = task if task is not None else DEFAULT_TASK
         self.delay = delay
@@ -108,6 +109,9 @@ class FakeOpenAIServer:
         self.api_key = api_key
         """If set, requests without ``Authorization: Bearer <api_key>`` get 401."""
         self.model_name = model_name
+        self.on_request = on_request
+        """Called with each chat request's record before it is answered; returning False drops the
+        connection without a reply (a fault injector, or a test that kills the client there)."""
         """The model ``GET /models`` lists; None: an empty list (the server does not say)."""
         self.queue: deque[Reply] = deque()
         self.requests: list[dict] = []
@@ -193,6 +197,11 @@ class FakeOpenAIServer:
             self.max_in_flight = max(self.max_in_flight, self.in_flight)
             record = self.requests[-1]
             scripted = self.queue.popleft() if self.queue and raw is not None else None
+        if self.on_request is not None and raw is not None and self.on_request(record) is False:
+            with self._lock:
+                self.in_flight -= 1
+            h.close_connection = True
+            return
         try:
             status, headers, payload = self._respond(h, body, scripted)
             try:
