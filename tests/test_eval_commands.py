@@ -19,7 +19,7 @@ from vlmplan.eval.baselines import random_feasible_order
 sys.path.insert(0, str(Path(__file__).parent))
 from plan_scene import write_yard  # noqa: E402
 
-SMALL = {"roadmap": {"n_samples": 200, "spacing_frac": 0.09}, "perceive": {"render_size": 64}, "refine_rounds": 1}
+SMALL = {"roadmap": {"n_samples": 200, "spacing_frac": 0.09}, "perceive": {"render_size": 64}}
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +59,8 @@ def test_baselines_definitions(yard):
     assert float(rows["prm-vlm"]["distance"]) >= float(rows["ours"]["distance"])
     prm = json.loads((out / "runs/yard/task-task/prm-vlm/0/plan.json").read_text())
     ours = json.loads((out / "runs/yard/task-task/ours/0/plan.json").read_text())
-    assert prm["eval"]["candidates_visited"] == sum(ours["metrics"]["candidates"].values())
+    # prm-vlm visits every candidate of its full Stage I (ours verifies only what its route needs)
+    assert prm["eval"]["candidates_visited"] >= sum(ours["metrics"]["candidates"].values())
     assert prm["metrics"]["order_satisfied"]
     orc = json.loads((out / "runs/yard/task-task/oracle-waypoints/0/plan.json").read_text())
     assert set(orc["metrics"]["candidates"].values()) == {1} and orc["vlm"]["backend"] == "oracle"

@@ -92,7 +92,7 @@ def test_tiny_groundedsam_runs_the_real_path(tmp_path):
     """Random GroundingDINO + SAM weights say nothing about the yard; the point is that a plan with
     them runs end to end, masks and targets come from SAM (or, where SAM's mask has no depth, the
     camera falls back to the judged view with a warning), and plan.json says which segmenter ran.
-    The saliency threshold is lowered because random weights predict low IoUs."""
+    The saliency threshold is lowered to 0 because random weights predict low IoUs."""
     pytest.importorskip("torch")
     pytest.importorskip("transformers")
     try:
@@ -107,7 +107,7 @@ def test_tiny_groundedsam_runs_the_real_path(tmp_path):
     scan = load_scene(path)
     import dataclasses
 
-    cfg = dataclasses.replace(CONFIG, perceive=dataclasses.replace(CONFIG.perceive, saliency_threshold=-1.0),
+    cfg = dataclasses.replace(CONFIG, perceive=dataclasses.replace(CONFIG.perceive, saliency_threshold=0.0, gate=False, lazy=False),
                               refine_rounds=0, smooth=dataclasses.replace(CONFIG.smooth, smooth=False))
     task = vp.Task((), (vp.POI("crate", "over"),))
     with OracleServer(YARD) as server, server.watching():

@@ -109,8 +109,8 @@ def test_no_import_cycle_among_vlm_modules():
 def test_the_library_never_imports_the_test_doubles():
     offenders = []
     for path in sorted(ROOT.rglob("*.py")):
-        if (ROOT / "testing") in path.parents:
-            continue
+        if (ROOT / "testing") in path.parents or (ROOT / "experiments") in path.parents:
+            continue  # the test doubles themselves, and benchmarks that serve a stand-in VLM on purpose
         name = module_name(path)
         for node in ast.walk(ast.parse(path.read_text())):
             if any(t == "vlmplan.testing" or t.startswith("vlmplan.testing.")

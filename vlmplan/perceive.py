@@ -191,6 +191,8 @@ def perceive_roadmap(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, confi
                     pre[i, j] = (vi, seg)
                     if seg.saliency <= config.saliency_threshold:
                         continue
+                    # the segmenter sees it here: its mask locates the POI even where the judge is not asked
+                    pool.add(j, mask_points(views[vi], seg, max_points=200))
                     if boxes[j] is not None and not relation_possible(
                             roadmap.nodes[i], boxes[j], p.relation, config.verify_slack)[0]:
                         continue
