@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import replacing, write_text
+
 CSV_COLUMNS = ("scene", "request", "variant", "seed", "vlm", "status", "error", "kappa", "jerk", "steps", "distance",
                "duration", "clip", "vlm_calls", "poi_coverage", "relation_satisfaction", "coverage_roadmap",
                "seconds", "judge_image_size")
@@ -168,7 +170,8 @@ def figure(rows: Sequence[dict], variants: Sequence[str], path: str | Path,
         ax.set_title(LABELS[m])
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    with replacing(path) as tmp:  # complete or absent (vlmplan.atomic)
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return path
 
@@ -177,7 +180,7 @@ def write_tables(rows: Sequence[dict], out: str | Path, name: str, variants: Seq
     """``out/<name>.csv``, ``.md`` and ``.png``; returns the summary."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / f"{name}.csv").write_text(to_csv(rows))
-    (out / f"{name}.md").write_text(to_markdown(rows, name, variants, vlm))
+    write_text(out / f"{name}.csv", to_csv(rows))
+    write_text(out / f"{name}.md", to_markdown(rows, name, variants, vlm))
     figure(rows, variants, out / f"{name}.png")
     return summarize(rows, variants)

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import write_text
 from ..vlm.simulated import TABLE_I, TABLE_RELATIONS
 from .ablate import cached_scene, judge_for, scene_label
 from .extraction import extraction_check
@@ -73,9 +74,9 @@ def winrate(vlms: Sequence[str], scenes: Sequence[str], out: str | Path, n_sampl
     report = run_sweep(specs, run_winrate, out, sweep, desc="winrate")
     result = aggregate(report.rows, vlms)
     out = Path(out)
-    (out / "winrate.json").write_text(json.dumps(result, indent=1))
-    (out / "winrate.csv").write_text(to_csv(result))
-    (out / "winrate.md").write_text(to_markdown(result, n_samples, [scene_label(s) for s in scenes]))
+    write_text(out / "winrate.json", json.dumps(result, indent=1))  # each complete or absent
+    write_text(out / "winrate.csv", to_csv(result))
+    write_text(out / "winrate.md", to_markdown(result, n_samples, [scene_label(s) for s in scenes]))
     return result
 
 
