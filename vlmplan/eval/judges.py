@@ -100,6 +100,6 @@ def _mean(a: np.ndarray) -> float:
 def _progress(total: int, enabled: bool, desc: str):
     if not enabled or total == 0:
         return None
-    from tqdm.auto import tqdm
+    from ..progress import tqdm
 
     return tqdm(total=total, desc=desc, leave=False)

@@ -59,7 +59,7 @@ def run_builtins(scenes=None, n_samples: int | None = None, seed: int = 0, progr
     """Plan and check every request of the given built-in scenes (default: all)."""
     import dataclasses
 
-    from tqdm.auto import tqdm
+    from ..progress import tqdm
 
     from ..pipeline import PlanConfig, plan
     from ..scenes import load_scene, scene_names

@@ -1,5 +1,8 @@
 """matplotlib figures: the plan from above and in 3-D, the judge heatmap (paper Fig. 3),
-speed / acceleration / clearance profiles against the vehicle limits, a metrics table."""
+speed / acceleration / clearance profiles against the vehicle limits, a metrics table.
+
+Indoor scenes are drawn cut away (the ceiling removed, :mod:`vlmplan.viz.cutaway`); pass
+``cutaway_z=None`` to draw everything or a height to cut elsewhere."""
 
 from __future__ import annotations
 
@@ -29,7 +32,10 @@ def _in_notebook() -> bool:
         return False
 
 
-def _scene_points(scene, n: int = 30000, seed: int = 0):
+def _scene_points(scene, n: int = 30000, seed: int = 0, cutaway_z="auto"):
+    from .cutaway import cutaway_scene
+
+    scene = cutaway_scene(scene, cutaway_z)
     tri = scene.vertices[scene.faces]
     area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     rng = np.random.default_rng(seed)
@@ -37,26 +43,30 @@ def _scene_points(scene, n: int = 30000, seed: int = 0):
     return tri[pick].mean(axis=1), scene.face_rgb[pick] / 255.0
 
 
-def draw_top(ax, scene, pixels: int = 700):
-    """The scene seen straight down (an orthographic ray-cast image) as the axes' background."""
+def draw_top(ax, scene, pixels: int = 700, cutaway_z="auto"):
+    """The scene seen straight down (an orthographic ray-cast image) as the axes' background;
+    an indoor scene without its ceiling (``cutaway_z``, vlmplan.viz.cutaway)."""
     from ..render import top_view
+    from .cutaway import cutaway_scene, resolve_cutaway
 
+    z = resolve_cutaway(scene, cutaway_z)
     cache = scene.__dict__.setdefault("_top_view", {})
-    if pixels not in cache:
-        cache[pixels] = top_view(scene, pixels)
-    img, extent = cache[pixels]
+    key = (pixels, None if z is None else round(z, 6))
+    if key not in cache:
+        cache[key] = top_view(cutaway_scene(scene, z), pixels, bounds=scene.bounds)
+    img, extent = cache[key]
     ax.imshow(img, extent=extent, origin="upper", interpolation="bilinear", zorder=0)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
 
 
-def plan_figure(plan):
+def plan_figure(plan, cutaway_z="auto"):
     """Top view and 3-D view: scene, roadmap, candidates, smoothed path, trajectory, visits."""
     plt = _plt()
     fig = plt.figure(figsize=(13, 6))
     ax = fig.add_subplot(1, 2, 1)
-    draw_top(ax, plan.scene)
+    draw_top(ax, plan.scene, cutaway_z=cutaway_z)
     rm = plan.roadmap
     for a, b in rm.edges:
         ax.plot(*rm.nodes[[a, b], :2].T, color="0.6", lw=0.3, alpha=0.5)
@@ -81,7 +91,7 @@ def plan_figure(plan):
     ax.legend(fontsize=7, loc="best")
     ax.set_title(f"{plan.scene.name}: top view")
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
-    pts, col = _scene_points(plan.scene, 8000)
+    pts, col = _scene_points(plan.scene, 8000, cutaway_z=cutaway_z)
     ax3.scatter(*pts.T, c=col, s=1, depthshade=False)
     ax3.plot(*pos.T, color="red", lw=2)
     ax3.plot(*plan.smoothed.positions.T, "--", color="tab:blue", lw=1)

@@ -1,6 +1,11 @@
 """meshcat scenes of a plan: mesh, roadmap, candidates per POI, route, trajectory, camera frusta,
-and an animation of the flight. Live in JupyterLab (``Viewer().jupyter_cell()``) or as one
-self-contained HTML file (``write_static_html``) that draws offline.
+and an animation of the flight. Live in JupyterLab (``Viewer().jupyter_cell()``), as one
+self-contained HTML file (``write_static_html``) that draws offline, or embedded in a notebook's
+saved output (``Viewer.embed()``, :func:`vlmplan.viz.static.show_static`), where it survives the
+server and the kernel.
+
+Indoor scenes are drawn cut away (the ceiling removed, :mod:`vlmplan.viz.cutaway`) unless
+``cutaway_z=None`` is passed.
 
 meshcat starts a zmq server process; :class:`Viewer` kills it on ``close()`` / context exit
 (a killed Jupyter kernel would otherwise orphan it).
@@ -55,16 +60,29 @@ class Viewer:
         return self.vis.jupyter_cell(height=height)
 
     def static_html(self) -> str:
+        """The scene as drawn now: one self-contained HTML page (the viewer and the data inlined)."""
         return self.vis.static_html()
+
+    def embed(self, height: int = 480):
+        """The scene as drawn now, for a notebook output that needs no server
+        (:class:`vlmplan.viz.static.StaticScene`)."""
+        from .static import StaticScene
+
+        return StaticScene(self.static_html(), height)
 
     def url(self) -> str:
         return self.vis.url()
 
     # ---- drawing ----------------------------------------------------------------------
-    def show_scene(self, scene, max_faces: int = 150_000) -> None:
+    def show_scene(self, scene, max_faces: int = 150_000, cutaway_z="auto") -> None:
+        """The scene's mesh in its face colours (at most ``max_faces``, the largest); indoor
+        scenes cut away above ``cutaway_z`` (vlmplan.viz.cutaway)."""
         import meshcat.geometry as g
 
+        from .cutaway import cutaway_scene
+
         self.frame_scene(scene)
+        scene = cutaway_scene(scene, cutaway_z)
         faces = np.arange(scene.n_faces)
         if scene.n_faces > max_faces:  # keep the largest faces so the HTML stays small
             tri = scene.vertices[scene.faces]
@@ -77,14 +95,20 @@ class Viewer:
                                           g.MeshLambertMaterial(vertexColors=True, side=2))
 
     def frame_scene(self, scene) -> None:
-        """Centre the scene at the origin and put the camera above one corner, looking at it."""
+        """Centre the scene at the origin and put the camera above one corner, looking at it
+        (steeply down into an indoor scene, whose walls would hide the room from lower down)."""
         import meshcat.transformations as tf
+
+        from .cutaway import is_indoor
 
         b = scene.bounds
         centre = 0.5 * (b[0] + b[1])
         self.root.set_transform(tf.translation_matrix(-centre))
+        self.vis["/Grid"].set_property("visible", False)  # it would cut through floors and water at z = 0
         r = 0.5 * scene.diagonal
         eye = np.array([0.9 * r, -0.9 * r, 0.7 * r])  # z-up world, relative to the centre
+        if is_indoor(scene):
+            eye = np.array([0.25 * r, -0.6 * r, 1.3 * r])
         self.vis["/Cameras/default"].set_transform(np.eye(4))
         cam = self.vis["/Cameras/default/rotated/<object>"]
         cam.set_property("position", [eye[0], eye[2], -eye[1]])  # three.js is y-up
@@ -114,10 +138,28 @@ class Viewer:
                                                              g.PointsMaterial(size=size))
 
     def show_path(self, name: str, points: np.ndarray, colour=(0.2, 0.2, 0.2), width: float = 2.0) -> None:
+        """A polyline through points (n, 3) m."""
         import meshcat.geometry as g
 
         self.root[name].set_object(g.Line(g.PointsGeometry(np.asarray(points, np.float32).T),
                                          g.LineBasicMaterial(color=_hex(colour), linewidth=width)))
+
+    def show_points(self, name: str, points: np.ndarray, colour=(0.2, 0.2, 0.2), size: float = 0.3) -> None:
+        """Points (n, 3) m in one colour, ``size`` metres across."""
+        import meshcat.geometry as g
+
+        pts = np.asarray(points, np.float32).reshape(-1, 3)
+        col = np.repeat(np.asarray(colour, np.float32)[:, None], len(pts), axis=1)
+        self.root[name].set_object(g.PointsGeometry(pts.T, color=col), g.PointsMaterial(size=size))
+
+    def show_segments(self, name: str, starts: np.ndarray, ends: np.ndarray, colour=(0.4, 0.4, 0.4)) -> None:
+        """Line segments from starts (n, 3) to ends (n, 3), metres."""
+        import meshcat.geometry as g
+
+        a = np.asarray(starts, np.float32).reshape(-1, 3)
+        b = np.asarray(ends, np.float32).reshape(-1, 3)
+        seg = np.stack([a, b], axis=1).reshape(-1, 3)
+        self.root[name].set_object(g.LineSegments(g.PointsGeometry(seg.T), g.LineBasicMaterial(color=_hex(colour))))
 
     def show_frusta(self, positions, directions, names, length: float = 1.0) -> None:
         import meshcat.geometry as g
@@ -141,10 +183,10 @@ class Viewer:
         self.root["drone"].set_transform(tf.translation_matrix(positions[0]))
         self.vis.set_animation(a, play=False)
 
-    def show_plan(self, plan, animate: bool = True) -> None:
+    def show_plan(self, plan, animate: bool = True, cutaway_z="auto", max_faces: int = 150_000) -> None:
         """Everything of a Plan in one scene."""
         scene = plan.scene
-        self.show_scene(scene)
+        self.show_scene(scene, max_faces=max_faces, cutaway_z=cutaway_z)
         self.show_roadmap(plan.roadmap)
         self.show_candidates(plan.perception, size=max(0.03 * plan.roadmap.spacing, 0.1))
         self.show_path("route/roadmap_path", plan.route.positions, (0.55, 0.55, 0.55), 1.5)
@@ -177,11 +219,13 @@ def _frustum_segments(p: np.ndarray, d: np.ndarray, length: float, half: float =
     return np.array(segs)
 
 
-def write_static_html(plan, path) -> None:
-    """Write the plan's meshcat scene as one self-contained HTML file."""
+def write_static_html(plan, path, cutaway_z="auto"):
+    """Write the plan's meshcat scene as one self-contained HTML file; returns its path."""
     from pathlib import Path
 
     with Viewer() as v:
-        v.show_plan(plan)
+        v.show_plan(plan, cutaway_z=cutaway_z)
         html = v.static_html()
-    Path(path).write_text(html)
+    path = Path(path)
+    path.write_text(html)
+    return path
