@@ -3,7 +3,7 @@
 Every bar vlmplan draws comes from :func:`tqdm` here (a drop-in for ``tqdm.auto.tqdm``):
 
 * ``auto`` (default): ``tqdm.auto``, a widget in Jupyter, text in a terminal;
-* ``text``: plain text on stderr everywhere, updated at most every ``mininterval`` seconds (2 by
+* ``text``: plain text on stderr everywhere, updated at most every ``mininterval`` seconds (10 by
   default) and left on screen when done. A notebook executed with this setting (as vlmplan's
   notebooks set it) saves a readable final line instead of a widget that a viewer shows stuck
   at 0 %;
@@ -39,7 +39,7 @@ def tqdm(*args, **kwargs):
         kwargs["disable"] = True
     else:
         kwargs.setdefault("file", sys.stderr)
-        kwargs.setdefault("mininterval", 2.0)
+        kwargs.setdefault("mininterval", 10.0)
         kwargs.setdefault("ncols", 100)
         kwargs["leave"] = True
     return bar(*args, **kwargs)

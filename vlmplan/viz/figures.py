@@ -39,8 +39,10 @@ def _scene_points(scene, n: int = 30000, seed: int = 0, cutaway_z="auto"):
     tri = scene.vertices[scene.faces]
     area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     rng = np.random.default_rng(seed)
-    pick = rng.choice(scene.n_faces, size=min(n, scene.n_faces * 4), p=area / area.sum())
-    return tri[pick].mean(axis=1), scene.face_rgb[pick] / 255.0
+    pick = rng.choice(scene.n_faces, size=n, p=area / area.sum())
+    r1, r2 = np.sqrt(rng.random(n)), rng.random(n)  # uniform inside each picked triangle
+    bary = np.stack([1.0 - r1, r1 * (1.0 - r2), r1 * r2], axis=1)
+    return np.einsum("nk,nkd->nd", bary, tri[pick]), scene.face_rgb[pick] / 255.0
 
 
 def draw_top(ax, scene, pixels: int = 700, cutaway_z="auto"):
