@@ -45,7 +45,7 @@ class StaticScene:
     def iframe(self) -> str:
         """The ``<iframe srcdoc=...>`` element (the page escaped for an attribute)."""
         return (f'<iframe srcdoc="{_html.escape(self.page, quote=True)}" title="{_html.escape(self.title)}" '
-                f'width="100%" height="{self.height}" style="border: 1px solid #ddd"></iframe>')
+                f'width="100%" height="{self.height}" style="border: 1px solid #ddd; box-sizing: border-box"></iframe>')
 
     def _repr_html_(self) -> str:
         return self.iframe()
