@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .static_page import StaticScene
+
 POI_COLOURS = np.array([[0.90, 0.10, 0.10], [0.10, 0.45, 0.90], [0.10, 0.70, 0.20], [0.95, 0.60, 0.05],
                         [0.60, 0.20, 0.80], [0.05, 0.75, 0.75], [0.85, 0.30, 0.55], [0.45, 0.45, 0.10]])
 
@@ -104,9 +106,7 @@ class Viewer:
 
     def embed(self, height: int = 480):
         """The scene as drawn now, for a notebook output that needs no server
-        (:class:`vlmplan.viz.static.StaticScene`)."""
-        from .static import StaticScene
-
+        (:class:`vlmplan.viz.static_page.StaticScene`)."""
         return StaticScene(self.static_html(), height)
 
     def url(self) -> str:
