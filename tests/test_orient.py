@@ -188,3 +188,24 @@ def test_camera_targets_come_from_masks_with_a_warning_otherwise():
     np.testing.assert_allclose(got[0], [4, 5, 6])        # smoothing's re-confirmed target wins
     np.testing.assert_allclose(got[1], [0, 0, 0])        # no mask point: along the judged view (-Z), 10 m out
     assert len(warnings) == 1 and "door" in warnings[0] and "-Z" in warnings[0]
+
+
+def test_camera_targets_aim_at_the_box_centre_from_outside_and_at_the_mask_from_inside():
+    """Outside its located box the camera aims at the box centre; inside it (an 'inside' visit, a
+    stadium seen from the field) the centre is no sight line, so the mask mean of the view wins."""
+    from types import SimpleNamespace
+
+    from vlmplan.orient import camera_targets
+    from vlmplan.relations import Box
+    from vlmplan.render import VIEW_DIRS
+
+    box = Box(np.array([[-50.0, -30.0, 0.0], [50.0, 30.0, 20.0]]))
+    stands = np.array([45.0, 0.0, 8.0])  # where the judged view's mask points lie
+    visits = [SimpleNamespace(poi_index=0, poi="stadium", target=stands, view=0)]
+    inside = np.array([[10.0, 0.0, 5.0]])
+    outside = np.array([[0.0, 0.0, 60.0]])
+    got_in, w_in = camera_targets(inside, ((0,),), {}, visits, VIEW_DIRS, located=[box])
+    got_out, w_out = camera_targets(outside, ((0,),), {}, visits, VIEW_DIRS, located=[box])
+    np.testing.assert_allclose(got_in[0], stands)
+    np.testing.assert_allclose(got_out[0], box.center)
+    assert w_in == w_out == []

@@ -338,6 +338,13 @@ def yaw_rate_scale(trajectory: Trajectory, schedule: CameraSchedule, yaw_rate_ma
     return max(1.0, 1.02 * peak / yaw_rate_max_deg_s)
 
 
+def _inside(point: np.ndarray, box) -> bool:
+    """Whether ``point`` (3,) lies in ``box`` or within a thousandth of its radius of its centre."""
+    lo, hi = np.asarray(box.bounds[0], float), np.asarray(box.bounds[1], float)
+    return bool(np.all(point >= lo) and np.all(point <= hi)) or \
+        np.linalg.norm(box.center - point) <= 1e-3 * max(box.radius, 1e-3)
+
+
 def camera_targets(positions: np.ndarray, pois: tuple[tuple[int, ...], ...], poi_targets: dict,
                    visits, view_dirs: np.ndarray, located=None) -> tuple[dict[int, np.ndarray], list[str]]:
     """The point the camera looks at for each POI, and a warning per POI without one.
@@ -345,7 +352,9 @@ def camera_targets(positions: np.ndarray, pois: tuple[tuple[int, ...], ...], poi
     A POI's target is the centre of its **located box** (the robust 3-D box of its mask points over
     every view that showed it, vlmplan.locate: the object's mass centre as the segmenter saw it),
     else the 3-D mean of its candidate's mask (re-confirmed by smoothing where its waypoint
-    moved: ``poi_targets``). Never an annotated box. A POI whose segmenter gave no 3-D point is
+    moved: ``poi_targets``), and so too where the waypoint lies inside the located box (an
+    'inside' visit: the box centre is then no sight line to the object, the mask mean of the
+    view that showed it is). Never an annotated box. A POI whose segmenter gave no 3-D point is
     aimed along the axis of the view the judge and segmenter picked (``view_dirs[candidate.view]``,
     10 m out), with a warning.
     """
@@ -356,7 +365,7 @@ def camera_targets(positions: np.ndarray, pois: tuple[tuple[int, ...], ...], poi
         here = np.asarray(positions[where[i]], float)
         box = located[i] if located is not None and i < len(located) else None
         t = None
-        if box is not None and np.linalg.norm(box.center - here) > 1e-3 * max(box.radius, 1e-3):
+        if box is not None and not _inside(here, box):
             t = box.center
         if t is None:
             t = poi_targets.get(i, c.target)
