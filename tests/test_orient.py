@@ -190,22 +190,28 @@ def test_camera_targets_come_from_masks_with_a_warning_otherwise():
     assert len(warnings) == 1 and "door" in warnings[0] and "-Z" in warnings[0]
 
 
-def test_camera_targets_aim_at_the_box_centre_from_outside_and_at_the_mask_from_inside():
-    """Outside its located box the camera aims at the box centre; inside it (an 'inside' visit, a
-    stadium seen from the field) the centre is no sight line, so the mask mean of the view wins."""
+def test_camera_targets_aim_at_the_box_centre_only_where_the_box_fits_the_view():
+    """From outside, with the located box inside the field of view, the camera aims at the box
+    centre; inside the box (an 'inside' visit: a stadium seen from its field) or where the object
+    is larger than the view (a river below), the centre is no sight line and the judged view's
+    mask mean wins."""
     from types import SimpleNamespace
 
     from vlmplan.orient import camera_targets
     from vlmplan.relations import Box
     from vlmplan.render import VIEW_DIRS
 
-    box = Box(np.array([[-50.0, -30.0, 0.0], [50.0, 30.0, 20.0]]))
+    box = Box(np.array([[-50.0, -30.0, 0.0], [50.0, 30.0, 20.0]]))  # bounding radius 59.2 m
     stands = np.array([45.0, 0.0, 8.0])  # where the judged view's mask points lie
     visits = [SimpleNamespace(poi_index=0, poi="stadium", target=stands, view=0)]
-    inside = np.array([[10.0, 0.0, 5.0]])
-    outside = np.array([[0.0, 0.0, 60.0]])
-    got_in, w_in = camera_targets(inside, ((0,),), {}, visits, VIEW_DIRS, located=[box])
-    got_out, w_out = camera_targets(outside, ((0,),), {}, visits, VIEW_DIRS, located=[box])
-    np.testing.assert_allclose(got_in[0], stands)
-    np.testing.assert_allclose(got_out[0], box.center)
-    assert w_in == w_out == []
+
+    def aim(position, fov_deg=50.0):
+        got, warnings = camera_targets(np.array([position], float), ((0,),), {}, visits, VIEW_DIRS, located=[box],
+                                       fov_deg=fov_deg)
+        assert warnings == []
+        return got[0]
+
+    np.testing.assert_allclose(aim([10.0, 0.0, 5.0]), stands)       # inside
+    np.testing.assert_allclose(aim([0.0, 0.0, 60.0]), stands)       # 50 m from the centre: 100 degrees wide
+    np.testing.assert_allclose(aim([0.0, -200.0, 10.0]), box.center)  # 200 m: 34 degrees, fits 50
+    np.testing.assert_allclose(aim([0.0, -100.0, 10.0], fov_deg=100.0), box.center)  # a wide lens frames it

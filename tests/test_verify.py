@@ -91,3 +91,21 @@ def test_vlm_box_falls_back_to_the_eager_pass(toy_scene, roadmap):
                                  method="dp")
     assert "lazy" not in p.extra and not p.extra["gated"]
     assert np.all(p.extra["asked"][:len(roadmap.nodes)])  # every node judged for every POI
+
+
+def test_speculation_trades_a_few_calls_for_fewer_rounds(toy_scene, roadmap, lazy):
+    """Judging a rejected POI's next prospects in the same round (PerceiveConfig.speculate) takes no
+    more rounds than one node at a time, never more nodes per round than allowed, and still ends on
+    judge-confirmed candidates in their relation."""
+    import dataclasses
+
+    _, p_spec, rt_spec, _ = lazy  # the default: speculate = 8
+    vlm = make_vlm("oracle")
+    cfg = dataclasses.replace(PerceiveConfig(render_size=SIZE), speculate=0)
+    rm0, p0, rt0 = perceive_and_route(toy_scene, roadmap, TASK, vlm, cfg, method="dp")
+    rounds0, rounds = p0.extra["stage_calls"], p_spec.extra["stage_calls"]
+    assert len(rounds0) > 1  # the toy task needs re-routing: the comparison is not empty
+    assert len(rounds) <= len(rounds0)
+    assert max(rounds) <= PerceiveConfig().speculate
+    for c in rt_spec.visits:
+        assert c.judgement.yes

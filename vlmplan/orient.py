@@ -338,23 +338,26 @@ def yaw_rate_scale(trajectory: Trajectory, schedule: CameraSchedule, yaw_rate_ma
     return max(1.0, 1.02 * peak / yaw_rate_max_deg_s)
 
 
-def _inside(point: np.ndarray, box) -> bool:
-    """Whether ``point`` (3,) lies in ``box`` or within a thousandth of its radius of its centre."""
-    lo, hi = np.asarray(box.bounds[0], float), np.asarray(box.bounds[1], float)
-    return bool(np.all(point >= lo) and np.all(point <= hi)) or \
-        np.linalg.norm(box.center - point) <= 1e-3 * max(box.radius, 1e-3)
+def _fits(point: np.ndarray, box, fov_deg: float) -> bool:
+    """Whether ``box``'s bounding sphere fits in a view of ``fov_deg`` aimed at its centre from
+    ``point`` (3,): false inside the box and for an object larger than the view."""
+    d = float(np.linalg.norm(box.center - point))
+    return d > 1e-9 and box.radius / d < np.sin(np.radians(fov_deg) / 2.0)
 
 
 def camera_targets(positions: np.ndarray, pois: tuple[tuple[int, ...], ...], poi_targets: dict,
-                   visits, view_dirs: np.ndarray, located=None) -> tuple[dict[int, np.ndarray], list[str]]:
+                   visits, view_dirs: np.ndarray, located=None,
+                   fov_deg: float = 50.0) -> tuple[dict[int, np.ndarray], list[str]]:
     """The point the camera looks at for each POI, and a warning per POI without one.
 
     A POI's target is the centre of its **located box** (the robust 3-D box of its mask points over
     every view that showed it, vlmplan.locate: the object's mass centre as the segmenter saw it),
     else the 3-D mean of its candidate's mask (re-confirmed by smoothing where its waypoint
-    moved: ``poi_targets``), and so too where the waypoint lies inside the located box (an
-    'inside' visit: the box centre is then no sight line to the object, the mask mean of the
-    view that showed it is). Never an annotated box. A POI whose segmenter gave no 3-D point is
+    moved: ``poi_targets``). The mask mean wins too where the located box does not fit in a view
+    of ``fov_deg`` (the camera's vertical field of view) from the waypoint: inside the box (the
+    centre is then no sight line: a stadium seen from its field) or an object larger than the
+    view (a river below: its far centre would tilt the view off it; the judged view's mask is
+    where it is seen). Never an annotated box. A POI whose segmenter gave no 3-D point is
     aimed along the axis of the view the judge and segmenter picked (``view_dirs[candidate.view]``,
     10 m out), with a warning.
     """
@@ -365,12 +368,14 @@ def camera_targets(positions: np.ndarray, pois: tuple[tuple[int, ...], ...], poi
         here = np.asarray(positions[where[i]], float)
         box = located[i] if located is not None and i < len(located) else None
         t = None
-        if box is not None and not _inside(here, box):
+        mask = poi_targets.get(i, c.target)
+        if mask is None:
+            mask = c.target
+        if box is not None and (mask is None or _fits(here, box, fov_deg)) and \
+                np.linalg.norm(box.center - here) > 1e-3 * max(box.radius, 1e-3):
             t = box.center
         if t is None:
-            t = poi_targets.get(i, c.target)
-        if t is None:
-            t = c.target
+            t = mask
         if t is None or np.linalg.norm(np.asarray(t, float) - here) < 1e-9:
             t = here + 10.0 * np.asarray(view_dirs[c.view], float)
             warnings.append(f"{c.poi}: the segmenter gave no 3-D point; the camera aims along the centre of the "

@@ -55,6 +55,16 @@ class PerceiveConfig:
     """With ``gate``: judge only the prospects the route would visit, re-routing after each
     rejection (vlmplan.verify); the route is optimal over the same candidates as judging every
     node. False: judge every gated node (the eager pass)."""
+    speculate: int = 8
+    """Lazy rounds: most nodes judged per round. Besides the route's unverified visits, a POI
+    the judge has turned down r times also has its next 2^r - 1 open prospects (the smallest
+    straight-line detours from the route) judged in the same round, so a POI with few true
+    candidates (a narrow 'in front') costs a handful of rounds, not one round of latency per
+    'no'. 0: only the route's visits (fewest calls, most rounds)."""
+    front_votes: int = 2
+    """Lazy rounds, 'in front' POIs: the judge's answers narrow down where the object's front can
+    be (vlmplan.front_belief); a direction is ruled out once this many answers contradict it,
+    and prospects no remaining direction puts in front are not asked. 0: off."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -8,9 +8,14 @@ of its candidates. Then, instead of asking the judge about every prospect:
 
 1. route over the prospects that are not yet rejected (the same GTSP and solver as always);
 2. ask the judge about every visited prospect not yet verified (one call per node, for all the
-   POIs it is a prospect of; concurrently up to the judge's ``concurrency``); a 'no' rejects it;
+   POIs it is a prospect of; concurrently up to the judge's ``concurrency``); a 'no' rejects it.
+   A POI already turned down r times also has its next 2^r - 1 prospects judged in the same
+   round (``PerceiveConfig.speculate`` caps the round), so a POI with few true candidates costs
+   a few rounds of latency rather than one per 'no'; the extra answers only add knowledge;
 3. once a POI has judge-confirmed views, its located box (vlmplan.locate) rejects, without a
-   call, the prospects where its relation cannot hold (``locate.relation_possible``);
+   call, the prospects where its relation cannot hold (``locate.relation_possible``); for 'in
+   front', the judge's answers so far also bound where the object's front can be
+   (vlmplan.front_belief), and prospects no possible front puts in front are not asked;
 4. repeat until every visit of the route is a verified candidate.
 
 The final route is optimal over the prospects and uses only verified candidates, so it is an
@@ -29,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import NoCandidates
+from .front_belief import FrontBelief
 from .locate import PointPool, mask_points, mask_target, relation_possible, relation_viewpoints
 from .perceive import Candidate, Perception, PerceiveConfig, perceive_roadmap, refine
 from .prm import Roadmap, extend_roadmap, refinement_samples
@@ -66,6 +72,9 @@ class _Book:
         self.asked = np.zeros((0, k), bool)
         self.pool = PointPool(k, seed=seed)
         self.confirmed = [0] * k
+        self.judged_no = [0] * k
+        self.fronts = [FrontBelief(votes=config.front_votes) if p.relation == "in_front" and config.front_votes > 0
+                       else None for p in task.pois]
         self.faces = np.zeros(scene.n_faces, bool)
         self.stage_calls: list[int] = []
         self.nodes = np.zeros((0, 3))
@@ -104,6 +113,8 @@ class _Book:
             if box is None or not open_:
                 continue
             ok = relation_possible(self.nodes[open_], box, p.relation, self.config.verify_slack)
+            if self.fronts[j] is not None:
+                ok &= self.fronts[j].possible(self.nodes[open_], box)
             self.rejected[j].update(i for i, keep in zip(open_, ok) if not keep)
 
     def open_candidates(self, j: int) -> list[Candidate]:
@@ -119,6 +130,41 @@ class _Book:
             pr = self.prospects[j][i]
             out.append(Candidate(p.name, j, i, self.nodes[i].copy(), pr.view, pr.saliency, pr.centroid, pr.target,
                                  Judgement(p.name, True, True, "prospect, not yet verified"), pr.keyframe))
+        return out
+
+    def speculative(self, route: Route, planned: int) -> list[int]:
+        """Extra nodes for this round (PerceiveConfig.speculate): for each POI the route visits at
+        an unverified prospect and the judge has rejected r times, its next 2^r - 1 open prospects,
+        best first, until the round holds ``speculate`` nodes. Best: for 'in front', the highest
+        chance of a yes (vlmplan.front_belief), then for every POI the smallest straight-line
+        detour |prev - x| + |x - next| around the route's visit."""
+        budget = self.config.speculate - planned
+        if budget <= 0:
+            return []
+        where = {j: w for w, serves in enumerate(route.pois) for j in serves}
+        pos = route.positions
+        want: list[tuple[float, int]] = []
+        for c in route.visits:
+            j = c.poi_index
+            if c.node in self.verified[j] or not self.judged_no[j]:
+                continue
+            w = where[j]
+            prev, nxt = pos[max(w - 1, 0)], pos[min(w + 1, len(pos) - 1)]
+            open_ = [i for i in self.prospects[j] if i != c.node and i not in self.verified[j]
+                     and i not in self.rejected[j]]
+            if not open_:
+                continue
+            x = self.nodes[open_]
+            detour = np.linalg.norm(x - prev, axis=1) + np.linalg.norm(x - nxt, axis=1)
+            box = self.located(j)
+            chance = self.fronts[j].chance(x, box) if self.fronts[j] is not None and box is not None \
+                else np.zeros(len(open_))
+            best = np.lexsort((detour, -chance))[: (1 << min(self.judged_no[j], 16)) - 1]
+            want += [(-float(chance[b]), float(detour[b]), open_[b]) for b in best]
+        out: list[int] = []
+        for *_, i in sorted(want):
+            if i not in out and len(out) < budget:
+                out.append(i)
         return out
 
     def verify(self, vlm: VLM, nodes: list[int], request: str | None, progress=None) -> None:
@@ -142,11 +188,14 @@ class _Book:
                 if jd.visible:
                     self.pool.add(j, pr.points)
                     self.confirmed[j] += 1
+                    if self.fronts[j] is not None:
+                        self.fronts[j].observe(self.nodes[i], jd.relation_ok)
                 if jd.yes:  # the prospect is salient, so this is the paper's indicator
                     self.verified[j][i] = Candidate(self.task.pois[j].name, j, i, self.nodes[i].copy(), pr.view,
                                                     pr.saliency, pr.centroid, pr.target, jd, pr.keyframe)
                 else:
                     self.rejected[j].add(i)
+                    self.judged_no[j] += 1
 
     def perception(self, calls: int, seconds: float, final: bool) -> Perception:
         cands = tuple(tuple(self.verified[j][i] for i in sorted(self.verified[j])) if final
@@ -222,6 +271,7 @@ def perceive_and_route(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, con
         todo = sorted({c.node for c in route.visits if c.node not in book.verified[c.poi_index]})
         if not todo:
             break
+        todo = sorted(set(todo) | set(book.speculative(route, len(todo))))
         before = vlm.usage.calls
         book.verify(vlm, todo, request)
         book.stage_calls.append(vlm.usage.calls - before)

@@ -38,8 +38,18 @@ class PoiCheck:
     error: str = ""
 
 
+def _ray_hits_box(origin: np.ndarray, direction: np.ndarray, bounds: np.ndarray) -> bool:
+    """Whether the ray origin + t direction (t >= 0) meets the axis-aligned box (slab test)."""
+    d = np.where(np.abs(direction) < 1e-12, 1e-12, direction)
+    t0, t1 = (bounds[0] - origin) / d, (bounds[1] - origin) / d
+    near, far = np.minimum(t0, t1).max(), np.maximum(t0, t1).min()
+    return bool(far >= max(near, 0.0))
+
+
 def check_plan(plan) -> list[dict]:
-    """Per POI of a finished Plan: relation at the visit and camera angle to the box centre."""
+    """Per POI of a finished Plan: relation at the visit and camera angle to the box centre (0
+    where the object cannot be framed whole, from inside it or where its bounding sphere is wider
+    than the keyframe's field of view, and the camera ray meets its box)."""
     from ..relations import Box, box_distance, relation_truth
 
     out = []
@@ -48,8 +58,12 @@ def check_plan(plan) -> list[dict]:
         p, d = plan.visit_positions[i], plan.visit_directions[i]
         truth = relation_truth(p[None], Box.of(obj), poi.relation)
         c = obj.center - p
-        inside = bool(np.all((p >= obj.bounds[0]) & (p <= obj.bounds[1])))  # every direction sees the box
-        ang = 0.0 if inside else float(np.degrees(np.arccos(np.clip(c @ d / max(np.linalg.norm(c), 1e-12), -1, 1))))
+        radius = 0.5 * float(np.linalg.norm(obj.bounds[1] - obj.bounds[0]))
+        too_big = radius >= np.linalg.norm(c) * np.sin(np.radians(plan.config.keyframe_fov_deg) / 2)
+        if too_big and _ray_hits_box(p, d, obj.bounds):  # inside, or larger than the view: aimed at it is 0
+            ang = 0.0
+        else:
+            ang = float(np.degrees(np.arccos(np.clip(c @ d / max(np.linalg.norm(c), 1e-12), -1, 1))))
         out.append({"poi": poi.name, "relation": poi.relation, "relation_ok": None if truth is None else bool(truth[0]),
                     "angle_deg": ang, "distance_m": float(box_distance(p[None], obj.bounds)[0])})
     return out
