@@ -94,7 +94,10 @@ def is_openai_url(url: str) -> bool:
 
 
 def image_data_url(img: np.ndarray, fmt: ImageFormat = "png", quality: int = 90) -> str:
-    """An (H, W, 3) uint8 image as a ``data:image/...;base64,`` URL."""
+    """An (H, W, 3) uint8 image as a ``data:image/...;base64,`` URL. PNG at zlib level 1: still
+    lossless, 2.5x faster to encode than PIL's default level 6 for a 1544 x 1028 composite (53 vs
+    133 ms here) for a file 1.4x larger (0.27 vs 0.19 MB), which a chat API uploads in far less
+    than its latency."""
     from PIL import Image
 
     buf = io.BytesIO()
@@ -102,7 +105,7 @@ def image_data_url(img: np.ndarray, fmt: ImageFormat = "png", quality: int = 90)
     if fmt == "jpeg":
         pil.save(buf, format="JPEG", quality=int(quality))
     else:
-        pil.save(buf, format="PNG")
+        pil.save(buf, format="PNG", compress_level=1)
     return f"data:image/{fmt};base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
