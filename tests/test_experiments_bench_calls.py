@@ -27,10 +27,10 @@ def test_modes_switch_only_stage_one():
 
 
 def test_calls_table_puts_coverage_next_to_the_ratio():
-    rows = [CallsRow("harbor", 0, "paper", 240, 1, 230, 9, 90, 50.0, 1.0, 1.0, 1.0),
-            CallsRow("harbor", 0, "lazy", 6, 1, 3, 2, 3, 50.0, 1.0, 0.5, 1.0)]
+    rows = [CallsRow("harbor", 0, "paper", 240, 1, 230, 9, 12, 90, 50.0, 1.0, 1.0, 1.0),
+            CallsRow("harbor", 0, "lazy", 6, 1, 3, 2, 4, 3, 50.0, 1.0, 0.5, 1.0)]
     text = format_table(rows)
-    assert "| lazy | 1 | 0 | 6.0 | 0.025 |" in text
+    assert "| lazy | 1 | 0 | 6.0 | 0.025 | 3.0 | 2.0 | 4.0 |" in text
     assert "| 1.000 | 0.500 |" in text  # a reduction that loses a relation shows
     assert "not a VLM" in text
 

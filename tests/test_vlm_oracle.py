@@ -153,3 +153,23 @@ def test_oracle_needs_a_scene_with_objects():
         make_vlm("oracle").judge(six_views(bare, (3, 0, 0), 16), [POI("crate")], scene=bare)
     # the oracle's own scene is used when none is passed
     assert OracleJudge(scene=SCENE).judge(views, [POI("crate")])[0].visible
+
+
+def test_usage_counts_a_round_per_batch_not_per_call(toy_scene):
+    """usage.rounds: judge_many is one round however many viewpoints; a direct judge() or extract()
+    is a round of its own (what the judge's wall time against a slow server scales with)."""
+    import numpy as np
+
+    from vlmplan.render import six_views
+    from vlmplan.task import POI
+    from vlmplan.vlm import JudgeQuery, make_vlm
+
+    vlm = make_vlm("oracle")
+    vlm.concurrency = 4  # judged in threads: still one round
+    views = six_views(toy_scene, np.asarray(toy_scene.home, float) + (0.0, 0.0, 2.0), 32)
+    q = JudgeQuery(tuple(views), (POI(toy_scene.objects[0].name),), None)
+    vlm.judge_many([q, q, q], scene=toy_scene)
+    assert (vlm.usage.calls, vlm.usage.rounds) == (3, 1)
+    vlm.judge(views, [POI(toy_scene.objects[0].name)], scene=toy_scene)
+    vlm.extract("fly around the " + toy_scene.objects[0].name, scene=toy_scene)
+    assert (vlm.usage.calls, vlm.usage.rounds) == (5, 3)

@@ -35,7 +35,7 @@ def test_usage_fields_add_and_to_dict():
     u = Usage()
     d = u.to_dict()
     assert set(d) == {"calls", "cache_hits", "images", "prompt_tokens", "completion_tokens", "seconds",
-                      "parse_failures", "retries", "cost_usd", "api_retries", "unparsed_answers"}
+                      "parse_failures", "retries", "cost_usd", "api_retries", "unparsed_answers", "rounds"}
     assert not any(d.values())
 
     def work():

@@ -137,7 +137,7 @@ def plan_metrics(plan) -> dict:
                 "calls_smooth": plan.smoothed.calls, "images": u.images, "prompt_tokens": u.prompt_tokens,
                 "completion_tokens": u.completion_tokens, "seconds": round(u.seconds, 3),
                 "cache_hits": u.cache_hits, "parse_failures": u.parse_failures, "retries": u.retries,
-                "api_retries": u.api_retries, "unparsed_answers": u.unparsed_answers, "cost_usd": round(u.cost_usd, 4)}
+                "api_retries": u.api_retries, "unparsed_answers": u.unparsed_answers, "rounds": u.rounds, "cost_usd": round(u.cost_usd, 4)}
     return m
 
 

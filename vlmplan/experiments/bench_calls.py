@@ -49,6 +49,8 @@ class CallsRow:
     calls_extract: int
     calls_perceive: int
     calls_smooth: int
+    rounds: int
+    """Batches of calls sent together (usage.rounds): the judge's wall time is about rounds x latency."""
     candidates: int
     route_cost_m: float
     coverage: float | None
@@ -79,12 +81,12 @@ def run_calls(scenes=None, modes=MODES, n_samples: int | None = None, seed: int 
         try:
             p = plan(scene, scene.requests[i], vlm="oracle", config=mode_config(base, mode), seed=seed, progress=False)
         except Exception as e:  # a failed plan is a row
-            rows.append(CallsRow(name, i, mode, 0, 0, 0, 0, 0, float("nan"), None, None, time.perf_counter() - t0,
+            rows.append(CallsRow(name, i, mode, 0, 0, 0, 0, 0, 0, float("nan"), None, None, time.perf_counter() - t0,
                                  f"{type(e).__name__}: {e}"))
             continue
         v = p.metrics["vlm"]
         rows.append(CallsRow(name, i, mode, v["calls"], v["calls"] - v["calls_perceive"] - v["calls_smooth"],
-                             v["calls_perceive"], v["calls_smooth"], sum(p.metrics["candidates"].values()),
+                             v["calls_perceive"], v["calls_smooth"], v["rounds"], sum(p.metrics["candidates"].values()),
                              p.metrics["route_cost_m"], p.metrics["poi_coverage"], p.metrics["relation_satisfaction"],
                              time.perf_counter() - t0))
         if log is not None:
@@ -99,22 +101,24 @@ def _mean(xs):
 
 def format_table(rows: list[CallsRow]) -> str:
     """Per plan and mode, then a summary per mode with ratios to the paper mode."""
-    lines = ["| scene | request | mode | calls | extract | perceive | smooth | candidates | route cost (m) | "
-             "POI coverage | relation satisfaction | s |", "|" + "---|" * 12]
+    lines = ["| scene | request | mode | calls | extract | perceive | smooth | rounds | candidates | route cost (m) | "
+             "POI coverage | relation satisfaction | s |", "|" + "---|" * 13]
     for r in rows:
         lines.append(f"| {r.scene} | {r.request} | {r.mode} | {r.calls} | {r.calls_extract} | {r.calls_perceive} | "
-                     f"{r.calls_smooth} | {r.candidates} | {r.route_cost_m:.1f} | {r.coverage} | {r.relation} | "
+                     f"{r.calls_smooth} | {r.rounds} | {r.candidates} | {r.route_cost_m:.1f} | {r.coverage} | {r.relation} | "
                      f"{r.seconds:.1f} |" + (f" {r.error}" if r.error else ""))
     modes = [m for m in MODES if any(r.mode == m for r in rows)]
     paper = _mean([r.calls for r in rows if r.mode == "paper" and not r.error])
-    lines += ["", "| mode | plans | failed | mean calls | x paper | mean perceive | mean smooth | mean candidates | "
-              "mean route cost (m) | mean POI coverage | mean relation satisfaction |", "|" + "---|" * 11]
+    lines += ["", "| mode | plans | failed | mean calls | x paper | mean perceive | mean smooth | mean rounds | "
+              "mean candidates | mean route cost (m) | mean POI coverage | mean relation satisfaction |",
+              "|" + "---|" * 12]
     for m in modes:
         ok = [r for r in rows if r.mode == m and not r.error]
         calls = _mean([r.calls for r in ok])
         lines.append(f"| {m} | {len(ok)} | {sum(1 for r in rows if r.mode == m and r.error)} | {calls:.1f} | "
                      f"{calls / paper if paper == paper and paper else float('nan'):.3f} | "
                      f"{_mean([r.calls_perceive for r in ok]):.1f} | {_mean([r.calls_smooth for r in ok]):.1f} | "
+                     f"{_mean([r.rounds for r in ok]):.1f} | "
                      f"{_mean([r.candidates for r in ok]):.1f} | {_mean([r.route_cost_m for r in ok]):.1f} | "
                      f"{_mean([r.coverage for r in ok]):.3f} | {_mean([r.relation for r in ok]):.3f} |")
     lines.append("(oracle judge: ground truth, not a VLM; the paper reports 89.12 calls per run)")

@@ -49,17 +49,31 @@ class VLM(ABC):
 
     def judge_many(self, queries: Sequence[JudgeQuery], scene=None, mode: JudgeMode = "batched",
                    progress=None) -> list[list[Judgement]]:
-        """Judge many viewpoints, up to ``concurrency`` at a time; results in query order."""
+        """Judge many viewpoints, up to ``concurrency`` at a time, as one round (``usage.rounds``);
+        results in query order."""
+        if queries:
+            self.usage.add(rounds=1)
+        self._in_round = True
+
         def one(q: JudgeQuery):
             out = self.judge(q.views, q.pois, q.request, scene=scene, mode=mode)
             if progress is not None:
                 progress.update(1)
             return out
 
-        if self.concurrency <= 1 or len(queries) <= 1:
-            return [one(q) for q in queries]
-        with ThreadPoolExecutor(max_workers=self.concurrency) as pool:
-            return list(pool.map(one, queries))
+        try:
+            if self.concurrency <= 1 or len(queries) <= 1:
+                return [one(q) for q in queries]
+            with ThreadPoolExecutor(max_workers=self.concurrency) as pool:
+                return list(pool.map(one, queries))
+        finally:
+            self._in_round = False
+
+    def _count_round(self) -> None:
+        """A direct judge() or extract() call of a backend without the prompted call loop is a
+        round of its own (inside judge_many the round is already counted)."""
+        if not getattr(self, "_in_round", False):
+            self.usage.add(rounds=1)
 
     def describe(self) -> dict:
         return {"backend": self.spec, **self.usage.to_dict()}

@@ -151,6 +151,7 @@ def ask_many(prompts: Sequence[Prompt], parses: Sequence[Parse | None] | None, *
                     record(key, prompt, text)
                 answered(idx, got)
 
+        usage.add(rounds=1)
         send_many([prompts[idx[0]] for _, idx in batch], on_reply)
         if len(seen) != len(batch):
             raise VlmError(f"{where or 'vlm'}: the backend returned without answering "

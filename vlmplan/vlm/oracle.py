@@ -66,6 +66,7 @@ class OracleJudge(VLM):
         else:
             vocab = [(n, n) for n in (scene_hint or ())]
         self.usage.add(calls=1)
+        self._count_round()
         return parse_request(text, vocab)
 
     def _undefined(self, obj) -> VlmError:
@@ -103,4 +104,5 @@ class OracleJudge(VLM):
         out = [self.truth(views, p, scene) for p in pois]
         self.usage.add(calls=1 if mode == "batched" else len(pois), images=len(views),
                        seconds=time.perf_counter() - t0)
+        self._count_round()
         return out

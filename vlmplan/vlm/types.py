@@ -72,6 +72,9 @@ class Usage:
     """Re-sends of a request after an HTTP error, timeout or lost connection (openai: 429, 5xx, ...)."""
     unparsed_answers: int = 0
     """POI answers taken as 'no' because their reply never parsed (``on_parse_failure='no'``)."""
+    rounds: int = 0
+    """Batches of calls sent together (each waits for the slowest of its calls): against a slow
+    server with enough concurrency the judge's wall time is about rounds x latency."""
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
 
     def add(self, **kw) -> None:
