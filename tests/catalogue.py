@@ -419,6 +419,10 @@ ROWS: list[Row] = [
         lambda t, u: ["bench", "everything"]),
     Row("cli-bench-soak-only", A, "--n with a benchmark other than soak", "--n is for 'vlmplan bench soak'",
         lambda t, u: ["bench", "route", "--n", "5"]),
+    Row("cli-bench-latency", A, "--latency out of range for bench vlm", "--latency must be between 0 and 60",
+        lambda t, u: ["bench", "vlm", "--latency", "-1"]),
+    Row("cli-bench-latency-only", A, "--latency with a benchmark other than vlm", "--latency is for 'vlmplan bench vlm'",
+        lambda t, u: ["bench", "calls", "--latency", "0.5"]),
 
     # VLM replies (on_parse_failure=raise; the default counts them as 'no' and goes on)
     Row("reply-prose", R, "a judge that answers in prose", "no JSON object in reply",

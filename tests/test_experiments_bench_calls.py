@@ -61,7 +61,8 @@ def test_timed_counts_the_outermost_call_once(monkeypatch):
 
 
 def test_concurrency_choice_and_ratio():
-    rows = [VlmRow("gated", "ground-truth", c, 100, 0, s, 0.0, 1.0, 1.0) for c, s in ((1, 100.0), (8, 14.0), (16, 13.5))]
+    rows = [VlmRow("gated", "ground-truth", c, 100, 12, 0, s, 0.0, 1.0, 1.0)
+            for c, s in ((1, 100.0), (8, 14.0), (16, 13.5))]
     assert choose_concurrency(rows) == 8
     assert rows[1].ratio(1.0) == pytest.approx(0.14)
-    assert "| gated | ground-truth | 8 | 100 | 0 | 14.0 | 100.0 | 0.140 |" in vlm_table(rows, 1.0)
+    assert "| gated | ground-truth | 8 | 100 | 12 | 0 | 14.0 | 100.0 | 0.140 | 12.0 |" in vlm_table(rows, 1.0)

@@ -117,6 +117,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--segmenter", help="soak: segmenter spec (default: the judge's)")
     b.add_argument("--replan-every", type=_count, default=None,
                    help="soak: replan every k-th plan and compare plan.json (default 1: all)")
+    b.add_argument("--latency", type=float, default=None,
+                   help="vlm: the test server's latency per reply in seconds (default 1)")
 
     from .sft.commands import add_parsers as add_sft_parsers
 
@@ -420,8 +422,11 @@ def _bench(args) -> int:
             atomic.write_text(args.out, builtins.to_csv(rows))
         print(builtins.format_table(rows))
         return 0
+    if args.latency is not None and args.what != "vlm":
+        raise VlmplanError("--latency is for 'vlmplan bench vlm'")
     if args.what in ("calls", "vlm", "plan"):  # vlmplan.experiments.bench.run_named checks its own options
-        print(bench.run_named(args.what, scenes=args.scene, n_samples=args.samples, out=args.out))
+        print(bench.run_named(args.what, scenes=args.scene, n_samples=args.samples, out=args.out,
+                              latency_s=args.latency))
         return 0
     if args.scene or args.samples or args.out:
         raise VlmplanError("--scene, --samples and --out are for 'vlmplan bench builtins | soak | calls | vlm | plan'")

@@ -66,8 +66,10 @@ def run(what: str = "all") -> str:
     return "\n\n".join(parts)
 
 
-def run_named(what: str, scenes=None, n_samples: int | None = None, out: str | None = None) -> str:
-    """`vlmplan bench calls | vlm | plan` (docs/experiments.md); ``out``: also write the table there."""
+def run_named(what: str, scenes=None, n_samples: int | None = None, out: str | None = None,
+              latency_s: float | None = None) -> str:
+    """`vlmplan bench calls | vlm | plan` (docs/experiments.md); ``out``: also write the table there;
+    ``latency_s``: the vlm benchmark's server latency (default 1 s)."""
     from pathlib import Path
 
     from ..errors import VlmplanError
@@ -78,6 +80,8 @@ def run_named(what: str, scenes=None, n_samples: int | None = None, out: str | N
             raise VlmplanError(f"unknown built-in scene {s!r}; valid: {', '.join(scene_names())}")
     if n_samples is not None and n_samples < 1:
         raise VlmplanError(f"--samples must be >= 1, got {n_samples}")
+    if latency_s is not None and not (0.0 <= latency_s <= 60.0):
+        raise VlmplanError(f"--latency must be between 0 and 60 seconds, got {latency_s:g}")
     if what == "calls":
         from .bench_calls import format_table, run_calls
 
@@ -85,7 +89,8 @@ def run_named(what: str, scenes=None, n_samples: int | None = None, out: str | N
     elif what == "vlm":
         from .bench_vlm import bench_vlm
 
-        text = bench_vlm(scenes[0] if scenes else "harbor", n_samples=n_samples)
+        text = bench_vlm(scenes[0] if scenes else "harbor", n_samples=n_samples,
+                         latency_s=1.0 if latency_s is None else latency_s)
     elif what == "plan":
         from .bench_plan import bench_plan
 

@@ -6,8 +6,9 @@ seconds and answers 429 with Retry-After above ``tokens_per_minute``. The planne
 through the real ``openai:`` backend (HTTP, the official SDK, retries with backoff). For each
 judging mode (vlmplan.experiments.bench_calls.MODES) and concurrency the table gives the wall
 time spent inside the judge (extraction and judging, measured around the backend's calls), the
-calls, the API retries (429s), and wall / (calls x latency): 1.0 is one call at a time; lower is
-measured concurrency. The segmenter is ``ground-truth`` (chosen by name: the twin is annotated),
+calls, the rounds (batches of calls sent together: no schedule can beat rounds x latency), the API
+retries (429s), and wall / (calls x latency): 1.0 is one call at a time; lower is measured
+concurrency. The segmenter is ``ground-truth`` (chosen by name: the twin is annotated),
 so gating applies; ``vlm-box`` rows show the real-judge segmenter, which cannot gate.
 """
 
@@ -26,6 +27,8 @@ class VlmRow:
     segmenter: str
     concurrency: int
     calls: int
+    rounds: int
+    """Batches of calls sent together (usage.rounds)."""
     api_retries: int
     vlm_wall_s: float
     plan_s: float
@@ -86,7 +89,7 @@ def run_vlm(scene_name: str = "harbor", request: int = 0, modes=("lazy", "gated"
                     p = plan(scene, scene.requests[request], vlm=vlm, config=mode_config(base, mode), seed=seed,
                              progress=False, segmenter=seg)
                     u = vlm.usage
-                    rows.append(VlmRow(mode, seg, c, u.calls, u.api_retries, clock.seconds, time.perf_counter() - t0,
+                    rows.append(VlmRow(mode, seg, c, u.calls, u.rounds, u.api_retries, clock.seconds, time.perf_counter() - t0,
                                        p.metrics["poi_coverage"], p.metrics["relation_satisfaction"]))
     return rows
 
@@ -102,12 +105,13 @@ def choose_concurrency(rows: list[VlmRow], tolerance: float = 0.1) -> int:
 
 
 def format_table(rows: list[VlmRow], latency_s: float) -> str:
-    lines = ["| mode | segmenter | concurrency | calls | API retries (429) | VLM wall (s) | calls x latency (s) | "
-             "wall / (calls x latency) | plan (s) | POI coverage | relation satisfaction |", "|" + "---|" * 11]
+    lines = ["| mode | segmenter | concurrency | calls | rounds | API retries (429) | VLM wall (s) | calls x latency (s) | "
+             "wall / (calls x latency) | rounds x latency (s) | plan (s) | POI coverage | relation satisfaction |",
+             "|" + "---|" * 13]
     for r in rows:
-        lines.append(f"| {r.mode} | {r.segmenter} | {r.concurrency} | {r.calls} | {r.api_retries} | {r.vlm_wall_s:.1f} | "
-                     f"{r.calls * latency_s:.1f} | {r.ratio(latency_s):.3f} | {r.plan_s:.1f} | {r.coverage} | "
-                     f"{r.relation} |")
+        lines.append(f"| {r.mode} | {r.segmenter} | {r.concurrency} | {r.calls} | {r.rounds} | {r.api_retries} | "
+                     f"{r.vlm_wall_s:.1f} | {r.calls * latency_s:.1f} | {r.ratio(latency_s):.3f} | "
+                     f"{r.rounds * latency_s:.1f} | {r.plan_s:.1f} | {r.coverage} | {r.relation} |")
     lines.append(f"fastest concurrency within 10% (summed over modes): {choose_concurrency(rows)} "
                  "(OracleServer: a test double answering like the oracle, not a VLM)")
     return "\n".join(lines)
