@@ -15,7 +15,7 @@ from route_instances import close, hyp_instance, positions, random_instance, sol
 
 from vlmplan.errors import InfeasibleRoute, SolverError
 from vlmplan.experiments.bench_route import bench_instance
-from vlmplan.route import gtsp_problem, solve_dp, solve_gtsp
+from vlmplan.route import gtsp_problem, route_cost, solve_dp, solve_gtsp
 
 
 # ---------------------------------------------------------------------------------------------
@@ -45,7 +45,7 @@ def test_dp_refuses_a_table_too_large_and_auto_falls_back_to_dfj(monkeypatch):
 
     dist, clusters, order, start = bench_instance(3, 4)
     monkeypatch.setattr(search, "DP_MAX_TABLE", 10)
-    with pytest.raises(SolverError, match="use method='dfj'"):
+    with pytest.raises(SolverError, match="use method='lns'"):
         solve_gtsp(dist, clusters, order=order, start=start, method="dp")
     sol = solve_gtsp(dist, clusters, order=order, start=start)
     assert sol.method == "dfj" and sol.optimal
@@ -58,16 +58,40 @@ def test_one_dp_table_limit_moves_auto_and_solve_dp_together(monkeypatch):
 
     dist, clusters, order, start = bench_instance(3, 4)
     p = gtsp_problem(dist, clusters, order, start)
-    table = (1 << p.k) * len(p.nodes)
+    table = search.dp_masks(p) * len(p.nodes)
     monkeypatch.setattr(search, "DP_MAX_TABLE", table)  # fits exactly
     assert solve_gtsp(dist, clusters, order=order, start=start).method == "dp"
     assert solve_dp(p).optimal
     monkeypatch.setattr(search, "DP_MAX_TABLE", table - 1)  # one entry short
     assert solve_gtsp(dist, clusters, order=order, start=start).method == "dfj"
-    with pytest.raises(SolverError, match="use method='dfj'"):
+    with pytest.raises(SolverError, match="use method='lns'"):
         solve_dp(p)
-    with pytest.raises(SolverError, match="use method='dfj'"):
+    with pytest.raises(SolverError, match="use method='lns'"):
         solve_gtsp(dist, clusters, order=order, start=start, method="dp")
+
+
+def test_dp_tabulates_only_the_cluster_sets_that_keep_the_order():
+    """r ordered of k clusters: (r + 1) 2^(k - r) sets, so a long order fits where 2^k would not."""
+    from vlmplan.route import search
+
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(0, 100, (24, 2))
+    dist = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+    clusters = [[i] for i in range(22)]
+    order = tuple(range(20))
+    p = gtsp_problem(dist, clusters, order)
+    assert search.dp_masks(p) == 21 * 4 and search._admissible_masks(p).size == 84
+    sol = solve_gtsp(dist, clusters, order=order, method="dp")  # 2^22 x 22 entries would not fit
+    assert sol.optimal and [c for c in sol.cluster_order if c < 20] == list(order)
+    routes = []  # every order-keeping route: insert the free clusters 20 and 21 anywhere
+    for i in range(21):
+        for j in range(22):
+            for a, b in ((20, 21), (21, 20)):
+                seq = list(order)
+                seq.insert(i, a)
+                seq.insert(j, b)
+                routes.append(seq)
+    assert close(sol.cost, min(route_cost(r, dist) for r in routes))
 
 
 def test_dp_solves_8_pois_by_15_candidates_fast():

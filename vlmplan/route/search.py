@@ -3,7 +3,9 @@
 Exact (they agree on the optimum with the MIPs of :mod:`vlmplan.route.mip`):
 
 ``"dp"``    dynamic programming over (set of visited clusters, last visit), vectorised over
-            candidates, O(2^k k K m) for k clusters, K visits, m candidates per cluster.
+            candidates, over the (r + 1) 2^(k - r) cluster sets an order-keeping route can visit
+            first: O((r + 1) 2^(k - r) k K m) for k clusters, r of them ordered, K visits, m
+            candidates per cluster.
 ``"brute"`` enumeration of every admissible cluster permutation and candidate choice (tests).
 
 Baselines: ``"random"`` (paper's PRM+VLM baseline: a random admissible cluster order and a random
@@ -21,7 +23,7 @@ from ..errors import SolverError
 from .problem import GtspProblem, Tour, no_route_error
 
 DP_MAX_TABLE = 50_000_000
-"""Largest dp table (2^k x K entries, float64 cost plus int32 parent: 12 bytes each). Read at call
+"""Largest dp table (:func:`dp_masks` x K entries, float64 cost plus int32 parent: 12 bytes each). Read at call
 time by :func:`dp_fits`, which both :func:`solve_dp` and ``method="auto"`` ask, so setting it here
 moves both."""
 BRUTE_MAX_CLUSTERS = 8
@@ -31,9 +33,33 @@ BRUTE_MAX_CLUSTERS = 8
 # Dynamic programming and enumeration
 
 
+def dp_masks(p: GtspProblem) -> int:
+    """Number of cluster sets the dp tabulates: those whose ordered clusters are a prefix of
+    ``p.order`` (no order-keeping partial route visits any other set), (r + 1) 2^(k - r) for r
+    ordered clusters, against 2^k without the order."""
+    r = len(p.order)
+    return (r + 1) << (p.k - r)
+
+
 def dp_fits(p: GtspProblem, max_table: int | None = None) -> bool:
-    """Whether the dp table of ``p`` (2^k x K entries) fits ``max_table`` (default ``DP_MAX_TABLE``)."""
-    return (1 << p.k) * len(p.nodes) <= (DP_MAX_TABLE if max_table is None else max_table)
+    """Whether the dp table of ``p`` (:func:`dp_masks` x K entries) fits ``max_table`` (default
+    ``DP_MAX_TABLE``)."""
+    return dp_masks(p) * len(p.nodes) <= (DP_MAX_TABLE if max_table is None else max_table)
+
+
+def _admissible_masks(p: GtspProblem) -> np.ndarray:
+    """(dp_masks(p),) int64, sorted: every free-cluster subset joined with every prefix of the order."""
+    ordered = set(p.order)
+    subsets = np.zeros(1, np.int64)
+    for c in (c for c in range(p.k) if c not in ordered):
+        subsets = np.concatenate([subsets, subsets | (1 << c)])
+    prefixes = np.cumsum([0] + [1 << c for c in p.order], dtype=np.int64)  # (r + 1,)
+    return np.sort((prefixes[:, None] | subsets[None, :]).ravel())
+
+
+def _popcount(masks: np.ndarray) -> np.ndarray:
+    """(n,) int, set bits of each int64 mask (np.bitwise_count needs numpy >= 2)."""
+    return np.unpackbits(masks.astype(np.int64).view(np.uint8)).reshape(len(masks), 64).sum(axis=1)
 
 
 def solve_dp(
@@ -44,43 +70,47 @@ def solve_dp(
 
     cost[mask, v] is the shortest admissible partial route that visits exactly the clusters in
     ``mask`` and ends at visit v (v's cluster in ``mask``). Cluster c may be appended when all
-    clusters ordered before it are in ``mask``. Masks are processed by popcount layers; within a
-    layer, appending cluster c is one vectorised min over (masks, last visit, candidate of c).
+    clusters ordered before it are in ``mask``, so only the masks whose ordered clusters form a
+    prefix of the order are ever reached; the table holds those alone (rows in sorted mask
+    order, found by binary search). Masks are processed by popcount layers; within a layer,
+    appending cluster c is one vectorised min over (masks, last visit, candidate of c).
     ``max_table`` (default ``DP_MAX_TABLE``) is the largest table it builds.
     """
     k, K = p.k, len(p.nodes)
     if not dp_fits(p, max_table):
-        raise SolverError(f"dp: {k} clusters x {K} visits needs a 2^{k} x {K} table; use method='dfj'")
+        raise SolverError(f"dp: {k} clusters ({len(p.order)} ordered) x {K} visits needs a "
+                          f"{dp_masks(p)} x {K} table; use method='lns' or 'dfj'")
+    masks = _admissible_masks(p)
     full = (1 << k) - 1
-    cost = np.full((1 << k, K), np.inf)
-    parent = np.full((1 << k, K), -1, dtype=np.int32)
+    cost = np.full((len(masks), K), np.inf)
+    parent = np.full((len(masks), K), -1, dtype=np.int32)
     for c in range(k):
         if p.prereq[c] == 0:
-            cost[1 << c, p.members[c]] = p.d_start[p.members[c]]
-    masks = np.arange(1 << k)
-    popcount = np.array([bin(m).count("1") for m in range(1 << k)])
+            cost[np.searchsorted(masks, 1 << c), p.members[c]] = p.d_start[p.members[c]]
+    popcount = _popcount(masks)
     for layer in range(1, k):
-        layer_masks = masks[popcount == layer]
+        rows = np.nonzero(popcount == layer)[0]
+        layer_masks = masks[rows]
         for c in range(k):
             pre, bit = p.prereq[c], 1 << c
-            src = layer_masks[((layer_masks & bit) == 0) & ((layer_masks & pre) == pre)]
+            sel = ((layer_masks & bit) == 0) & ((layer_masks & pre) == pre)
+            src, dst = rows[sel], np.searchsorted(masks, layer_masks[sel] | bit)
             mem = p.members[c]
             step = max(1, chunk // max(1, K * len(mem)))
             for i in range(0, len(src), step):
-                s = src[i : i + step]
-                tot = cost[s][:, :, None] + p.D[:, mem][None]  # (masks, K, m_c)
+                tot = cost[src[i : i + step]][:, :, None] + p.D[:, mem][None]  # (masks, K, m_c)
                 best = tot.argmin(axis=1)
-                cost[np.ix_(s | bit, mem)] = np.take_along_axis(tot, best[:, None, :], axis=1)[:, 0]
-                parent[np.ix_(s | bit, mem)] = best
-    final = cost[full] + p.d_end
-    v = int(final.argmin())
-    if not np.isfinite(final[v]):
+                cost[np.ix_(dst[i : i + step], mem)] = np.take_along_axis(tot, best[:, None, :], axis=1)[:, 0]
+                parent[np.ix_(dst[i : i + step], mem)] = best
+    last = cost[-1] + p.d_end  # the full mask sorts last
+    v = int(last.argmin())
+    if not np.isfinite(last[v]):
         raise no_route_error(p, "dp")
     visits, mask = [v], full
-    while parent[mask, v] >= 0:
-        mask, v = mask ^ (1 << int(p.cluster_of[v])), int(parent[mask, v])
+    while (u := parent[np.searchsorted(masks, mask), v]) >= 0:
+        mask, v = mask ^ (1 << int(p.cluster_of[v])), int(u)
         visits.append(v)
-    return Tour(tuple(reversed(visits)), float(final.min()), True, 0.0)
+    return Tour(tuple(reversed(visits)), float(last.min()), True, 0.0)
 
 
 def _admissible(perm: tuple[int, ...], order: tuple[int, ...]) -> bool:
