@@ -40,7 +40,7 @@ def test_dp_matches_brute_force_on_arbitrary_matrices(sizes, seed, inf_frac):
     assert close(solve(inst, "dp").cost, ref.cost)
 
 
-def test_dp_refuses_a_table_too_large_and_auto_falls_back_to_dfj(monkeypatch):
+def test_dp_refuses_a_table_too_large_and_auto_falls_back_to_lns(monkeypatch):
     from vlmplan.route import search
 
     dist, clusters, order, start = bench_instance(3, 4)
@@ -48,7 +48,8 @@ def test_dp_refuses_a_table_too_large_and_auto_falls_back_to_dfj(monkeypatch):
     with pytest.raises(SolverError, match="use method='lns'"):
         solve_gtsp(dist, clusters, order=order, start=start, method="dp")
     sol = solve_gtsp(dist, clusters, order=order, start=start)
-    assert sol.method == "dfj" and sol.optimal
+    assert sol.method == "lns" and close(sol.cost, solve_gtsp(dist, clusters, order=order, start=start,
+                                                               method="brute").cost)
 
 
 def test_one_dp_table_limit_moves_auto_and_solve_dp_together(monkeypatch):
@@ -63,7 +64,7 @@ def test_one_dp_table_limit_moves_auto_and_solve_dp_together(monkeypatch):
     assert solve_gtsp(dist, clusters, order=order, start=start).method == "dp"
     assert solve_dp(p).optimal
     monkeypatch.setattr(search, "DP_MAX_TABLE", table - 1)  # one entry short
-    assert solve_gtsp(dist, clusters, order=order, start=start).method == "dfj"
+    assert solve_gtsp(dist, clusters, order=order, start=start).method == "lns"
     with pytest.raises(SolverError, match="use method='lns'"):
         solve_dp(p)
     with pytest.raises(SolverError, match="use method='lns'"):

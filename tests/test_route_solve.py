@@ -1,5 +1,6 @@
-"""Stage II-a front end: exact methods agree with brute force, auto, route structure (direction,
-start/end, shared nodes, trivial cases), verification."""
+"""Stage II-a front end: exact methods agree with brute force, auto (dp, else lns with its gap and
+the one-line warning), route structure (direction, start/end, shared nodes, trivial cases),
+verification."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from route_instances import EXACT, close, random_instance, solve  # noqa: E402
 
 from vlmplan.errors import SolverError
 from vlmplan.experiments.bench_route import bench_instance
-from vlmplan.route import METHODS, solve_gtsp, verify_solution
+from vlmplan.route import METHODS, route_warning, solve_gtsp, verify_solution
 
 
 # ---------------------------------------------------------------------------------------------
@@ -34,7 +35,7 @@ def test_exact_methods_reach_brute_force_optimum(seed):
         verify_solution(sol, dist, clusters, order, start, end)
 
 
-def test_auto_uses_dp_for_few_clusters_and_dfj_for_many():
+def test_auto_uses_dp_for_few_clusters_and_lns_for_many():
     inst = random_instance(3)
     assert solve(inst, "auto").method == "dp"
     rng = np.random.default_rng(0)
@@ -42,8 +43,27 @@ def test_auto_uses_dp_for_few_clusters_and_dfj_for_many():
     dist = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
     clusters = [[i] for i in range(15)]
     big = solve_gtsp(dist, clusters, order=(3, 1, 4))
-    assert big.method == "dfj" and big.optimal
+    assert big.method == "lns" and big.optimal and big.gap <= 1e-6  # its bound closed the gap here
     assert close(big.cost, solve_gtsp(dist, clusters, order=(3, 1, 4), method="dp").cost)
+    assert route_warning(big) is None
+
+
+def test_auto_beyond_the_dp_says_how_close_the_route_is_proven(monkeypatch):
+    """30 POIs x 3 candidates is past DP_MAX_CLUSTERS: auto runs lns, whose gap comes from its bound
+    and whose optimal flag follows that gap; a route not proven optimal says so in one line."""
+    dist, clusters, order, start = bench_instance(30, 3)
+    sol = solve_gtsp(dist, clusters, order=order, start=start, time_limit_s=20.0)
+    assert sol.method == "lns" and 0.0 <= sol.gap < 0.05
+    assert sol.optimal == (sol.gap <= 1e-6)
+    note = route_warning(sol)
+    assert (note is None) == sol.optimal
+    if note is not None:
+        assert "\n" not in note and "lns" in note and "Lagrangian" in note and f"{100 * sol.gap:.2f}%" in note
+    fake = dataclasses.replace(sol, optimal=False, gap=0.0123)
+    assert route_warning(fake) == "route within 1.23% of optimal (lns, bound from the Lagrangian path relaxation)"
+    assert route_warning(dataclasses.replace(fake, method="dfj", gap=np.inf)) == (
+        "route not proven optimal (dfj, no lower bound)")
+    assert route_warning(dataclasses.replace(fake, method="greedy")) is None  # a baseline, on purpose
 
 
 def test_auto_reads_dp_max_clusters_at_call_time(monkeypatch):
@@ -51,9 +71,10 @@ def test_auto_reads_dp_max_clusters_at_call_time(monkeypatch):
 
     dist, clusters, order, start = bench_instance(3, 4)
     assert solve_gtsp(dist, clusters, order=order, start=start).method == "dp"
+    best = solve_gtsp(dist, clusters, order=order, start=start).cost
     monkeypatch.setattr(front, "DP_MAX_CLUSTERS", 2)
     sol = solve_gtsp(dist, clusters, order=order, start=start)
-    assert sol.method == "dfj" and sol.optimal
+    assert sol.method == "lns" and close(sol.cost, best)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -124,4 +145,4 @@ def test_verify_solution_catches_tampering():
 
 
 def test_methods_constant_lists_every_method():
-    assert set(METHODS) == {"auto", "mtz", "dfj", "dp", "brute", "random", "greedy"}
+    assert set(METHODS) == {"auto", "mtz", "dfj", "dp", "lns", "brute", "random", "greedy"}

@@ -27,7 +27,7 @@ from .plan_config import ABLATIONS, PlanConfig, check_seed, choose_vehicle, load
 from .plan_result import PLAN_VERSION, Plan, load_plan
 from .prm import build_roadmap
 from .render import VIEW_DIRS
-from .route import build_route
+from .route import build_route, route_warning
 from .scene import Scene
 from .scenes import load_scene
 from .segment import Segmenter, default_segmenter_spec, make_segmenter
@@ -122,6 +122,8 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         with _timed(timings, "route"):
             rt = build_route(scene, roadmap, perception, start=start, end=end, method=config.route_method, seed=seed,
                              distinct_viewpoints=config.one_viewpoint_per_poi)
+    if (note := route_warning(rt.solution)) is not None:  # e.g. lns beyond the dp's reach
+        warnings.append(note)
     with _timed(timings, "smooth"):
         sm = smooth_route(scene, rt, task, vlm, roadmap.margin, config.smooth, config.perceive, segmenter,
                           request=request, located=perception.located)

@@ -72,7 +72,8 @@ class PlanConfig:
     """Rounds of judge-guided roadmap refinement for POIs without a candidate (0 = the paper's
     single pass)."""
     route_method: str = "auto"
-    """Routing solver: auto (fastest exact), dp, dfj, mtz, greedy, random."""
+    """Routing solver: auto (dp where it fits, else lns with a proven gap), dp, dfj, mtz, lns, greedy,
+    random."""
     vehicle: str = "auto"
     """Vehicle preset (tello, quadrotor, rov) or auto: rov under water, tello indoors (scene
     diagonal < 25 m), quadrotor otherwise."""

@@ -14,15 +14,18 @@ from typing import Literal, get_args
 import numpy as np
 
 from ..errors import InfeasibleRoute, SolverError
+from .lns import solve_lns
 from .mip import solve_dfj, solve_mtz
 from .problem import GtspProblem, Tour, gtsp_problem
 from .search import dp_fits, solve_brute, solve_dp, solve_greedy, solve_random
 
-Method = Literal["auto", "mtz", "dfj", "dp", "brute", "random", "greedy"]
+Method = Literal["auto", "mtz", "dfj", "dp", "lns", "brute", "random", "greedy"]
 METHODS: tuple[str, ...] = get_args(Method)
 DP_MAX_CLUSTERS = 14
 """``"auto"`` uses dp up to this many clusters (and while its table fits
-:data:`vlmplan.route.search.DP_MAX_TABLE`), dfj beyond."""
+:data:`vlmplan.route.search.DP_MAX_TABLE`), lns with its lower bound beyond."""
+BOUND_SOURCES = {"lns": "Lagrangian path relaxation", "mtz": "HiGHS dual bound", "dfj": "HiGHS dual bound"}
+"""Where the lower bound behind a method's ``gap`` comes from (methods without one: no bound)."""
 
 # ---------------------------------------------------------------------------------------------
 # Solution type
@@ -65,7 +68,7 @@ def route_cost(sequence: Sequence[int], dist: np.ndarray) -> float:
 # Front end
 
 _SOLVERS: dict[str, Callable[..., Tour]] = {
-    "mtz": solve_mtz, "dfj": solve_dfj, "dp": solve_dp, "brute": solve_brute,
+    "mtz": solve_mtz, "dfj": solve_dfj, "dp": solve_dp, "lns": solve_lns, "brute": solve_brute,
     "random": solve_random, "greedy": solve_greedy,
 }
 
@@ -75,7 +78,7 @@ def _resolve(method: str, p: GtspProblem) -> str:
         raise InfeasibleRoute(f"unknown routing method {method!r}; valid: {', '.join(METHODS)}")
     if method != "auto":
         return method
-    return "dp" if p.k <= DP_MAX_CLUSTERS and dp_fits(p) else "dfj"
+    return "dp" if p.k <= DP_MAX_CLUSTERS and dp_fits(p) else "lns"
 
 
 def _to_solution(p: GtspProblem, tour: Tour, seconds: float, method: str) -> RouteSolution:
@@ -108,10 +111,12 @@ def solve_gtsp(
         clusters: k sequences of node indices, the candidates of each POI.
         order: cluster indices to visit in this order; the other clusters are free.
         start, end: fixed first / last node (take-off, landing); None leaves that end free.
-        method: one of ``METHODS``; ``"auto"`` is dp up to ``DP_MAX_CLUSTERS`` clusters, else dfj.
-        time_limit_s: wall-clock limit for the MIP methods (ignored by the others). A MIP that
-            stops at the limit returns its incumbent (or the greedy route) with optimal=False.
-        seed: HiGHS random seed; the seed of the ``"random"`` baseline.
+        method: one of ``METHODS``; ``"auto"`` is dp up to ``DP_MAX_CLUSTERS`` clusters (while its
+            table fits), else lns, whose ``optimal`` and ``gap`` then say how close it is proven.
+        time_limit_s: wall-clock limit for the MIP methods and lns (ignored by the others; lns
+            defaults to :data:`vlmplan.route.lns.LNS_TIME_LIMIT_S`). A MIP that stops at the limit
+            returns its incumbent (or the greedy route) with optimal=False.
+        seed: HiGHS random seed; the seed of lns and of the ``"random"`` baseline.
         names: optional POI names, used in error messages.
 
     Raises:
@@ -132,6 +137,21 @@ def solve_gtsp(
     sol = _to_solution(p, tour, time.perf_counter() - t0, used)
     verify_solution(sol, p.dist, clusters, p.order, p.start, p.end)
     return replace(sol, cost=route_cost(sol.sequence, p.dist))
+
+
+BASELINES = ("greedy", "random")
+"""Methods that make no attempt at the optimum (chosen on purpose, e.g. as evaluation baselines)."""
+
+
+def route_warning(sol: RouteSolution) -> str | None:
+    """One line for a route that a solver aiming at the optimum did not prove optimal, e.g. for
+    plan.json's warnings; None for a proven route or a baseline (``BASELINES``)."""
+    if sol.optimal or sol.method in BASELINES:
+        return None
+    source = BOUND_SOURCES.get(sol.method)
+    if source is None or not np.isfinite(sol.gap):
+        return f"route not proven optimal ({sol.method}, no lower bound)"
+    return f"route within {100 * sol.gap:.2f}% of optimal ({sol.method}, bound from the {source})"
 
 
 def verify_solution(
