@@ -41,5 +41,21 @@ def test_mip_time_limit_is_not_reported_optimal():
 def test_bench_route_small():
     rows = bench_route(sizes=((3, 3), (4, 3)), time_limit_s=30.0, progress=False)
     assert all(r["agree"] and r["dp_status"] == "optimal" for r in rows)
+    assert all(abs(r["lns_cost"] - r["dp_cost"]) <= 1e-6 * r["dp_cost"] for r in rows)
     table = format_table(rows)
-    assert "mtz/dp" in table and "dfj/dp" in table and len(table.splitlines()) == 5
+    assert "mtz/dp" in table and "dfj/dp" in table and "lns/dp" in table and len(table.splitlines()) == 6
+
+
+def test_bench_route_skips_the_mips_and_the_dp_where_they_cannot_finish(monkeypatch):
+    from vlmplan.experiments import bench_route as bench
+    from vlmplan.route import search
+
+    monkeypatch.setattr(bench, "MIP_MAX_VISITS", 10)
+    monkeypatch.setattr(search, "DP_MAX_TABLE", 100)
+    rows = bench_route(sizes=((3, 3), (4, 3)), progress=False)
+    small, big = rows
+    assert small["mtz_status"] == "optimal" and small["dp_status"] == "optimal"
+    assert big["mtz_status"].startswith("skipped") and big["dfj_status"].startswith("skipped")
+    assert big["dp_status"] == "skipped: table does not fit" and big["lns_cost"] > 0
+    line = format_table(rows).splitlines()[3]
+    assert line.split()[5] == "-" and line.endswith(" - / -")  # dp seconds, and the MIP status

@@ -252,7 +252,7 @@ def lower_bound(
         return Bound(-np.inf, method, 0, 0.0)
     S = slots(p)
     lam = np.zeros(S.n_free)  # by free cluster position
-    best, alpha, stall, it = -np.inf, 2.0, 0, 0
+    best, alpha, stall, it = -np.inf, 1.0, 0, 0
     n = BOUND_ITERATIONS if iterations is None else int(iterations)
     while it < n:
         value, walk = best_walk(p, S, lam)

@@ -248,9 +248,9 @@ def solve_lns(
 ) -> Tour:
     """Large neighbourhood search (module docstring) with the lower bound of :mod:`vlmplan.route.bound`.
 
-    Schedule: a quarter of the ``iterations`` (default 100 k), then the bound towards the best
-    route so far (given half the time left), then the other iterations while the gap is above
-    ``gap_tol``. ``max_remove`` defaults to max(min(k, 6), k // 4) clusters; ``time_limit_s`` to
+    Schedule: a quarter of the ``iterations`` (default 100 k; stopped at a quarter of the time
+    limit), then the bound towards the best route so far (given 2/3 of the time left), then the
+    other iterations while the gap is above ``gap_tol``. ``max_remove`` defaults to max(min(k, 6), k // 4) clusters; ``time_limit_s`` to
     ``LNS_TIME_LIMIT_S`` (the bound included). The Tour's gap is (cost - bound) / cost, and the
     route is optimal only when that gap is at most ``gap_tol``; without ``bound`` the gap is inf.
 
@@ -258,18 +258,19 @@ def solve_lns(
     :class:`SolverError` when the search found none that avoids the unreachable pairs.
     """
     t0 = time.perf_counter()
-    deadline = t0 + (LNS_TIME_LIMIT_S if time_limit_s is None else float(time_limit_s))
+    limit = LNS_TIME_LIMIT_S if time_limit_s is None else float(time_limit_s)
+    deadline = t0 + limit
     L, rank, rng = lengths(p), _rank(p), np.random.default_rng(seed)
     total = 100 * p.k if iterations is None else int(iterations)
     max_remove = max(min(p.k, 6), p.k // 4) if max_remove is None else int(max_remove)
     s = start_search(p, L, rank)
-    step = lambda n: lns_steps(p, L, rank, s, n, total, rng, max_remove, accept, deadline)  # noqa: E731
-    s = step(total // 4 if bound else total)
+    step = lambda n, until: lns_steps(p, L, rank, s, n, total, rng, max_remove, accept, until)  # noqa: E731
+    s = step(total // 4, t0 + limit / 4) if bound else step(total, deadline)
     lb = -np.inf
     if bound:
         found = s.best_cost < L.big
         b = lower_bound(p, s.best_cost if found else 0.0, iterations=None if found else 1,
-                        time_limit_s=max(0.5 * (deadline - time.perf_counter()), 0.0))
+                        time_limit_s=max(2 / 3 * (deadline - time.perf_counter()), 0.0))
         if b.value == np.inf:
             raise no_route_error(p, "lns")
         lb = b.value
@@ -277,7 +278,7 @@ def solve_lns(
             s.best_visits = np.array(b.visits, np.int64)
             s.best_seq, s.best_cost = p.cluster_of[s.best_visits], route_length(L, s.best_visits)
         while s.iterations < total and _gap(s.best_cost, lb) > gap_tol and time.perf_counter() < deadline:
-            s = step(min(100, total - s.iterations))
+            s = step(min(100, total - s.iterations), deadline)
     if s.best_cost >= L.big:
         raise SolverError("lns: found no route that avoids the unreachable (inf) pairs; "
                           "method='dp' or 'dfj' decides whether one exists")
