@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from vlmplan.route import RouteSolution, solve_gtsp
 
@@ -45,6 +47,16 @@ def hyp_instance(draw_k, draw_sizes, seed, inf_frac):
     start = n - 1 if rng.random() < 0.5 else None
     end = n - 2 if rng.random() < 0.5 else None
     return dist, clusters, order, start, end
+
+
+def small_matrices(max_examples: int, inf_fracs=(0.0, 0.3, 0.6), min_clusters: int = 1):
+    """Hypothesis decorator drawing hyp_instance's (sizes, seed, inf_frac): up to 6 clusters of up to
+    4 candidates."""
+    def wrap(test):
+        drawn = given(sizes=st.lists(st.integers(1, 4), min_size=min_clusters, max_size=6),
+                      seed=st.integers(0, 2**31), inf_frac=st.sampled_from(list(inf_fracs)))(test)
+        return settings(max_examples=max_examples, deadline=None, suppress_health_check=[HealthCheck.too_slow])(drawn)
+    return wrap
 
 
 def solve(inst, method, **kw) -> RouteSolution:

@@ -199,3 +199,18 @@ def test_one_viewpoint_plan_is_a_hover(files, tmp_path):
     assert [v["poi"] for v in data["visits"]] == ["tower"] and 0.0 <= visit["t"] <= m["duration_s"]
     np.testing.assert_allclose(data["trajectory"]["direction"], np.repeat([visit["direction"]], n, axis=0),
                                atol=1e-9)  # the camera holds the POI for the whole hover
+
+
+def test_a_route_not_proven_optimal_says_so_in_plan_json(files, tmp_path, monkeypatch):
+    """auto beyond the dp (here forced: DP_MAX_CLUSTERS = 0) runs lns; with its bound switched off
+    nothing is proven, and plan.json's warnings say so in one line."""
+    from vlmplan.route import bound, solve
+
+    monkeypatch.setattr(solve, "DP_MAX_CLUSTERS", 0)
+    monkeypatch.setattr(bound, "BOUND_ITERATIONS", 0)
+    glb, _, cfg = files
+    plan = vp.plan(vp.load_scene(glb), task=vp.Task((), (vp.POI("tower", "around"),)), vlm="oracle",
+                   config=vp.load_config(cfg), progress=False)
+    assert plan.route.solution.method == "lns" and not plan.route.solution.optimal
+    data = json.loads((plan.save(tmp_path / "lns", html=False) / "plan.json").read_text())
+    assert [w for w in data["warnings"] if w.startswith("route")] == ["route not proven optimal (lns, no lower bound)"]

@@ -11,11 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).parent))
-from route_instances import close, hyp_instance, positions, random_instance, solve  # noqa: E402
+from route_instances import close, hyp_instance, positions, random_instance, small_matrices, solve  # noqa: E402
 
 from vlmplan.errors import InfeasibleRoute, SolverError
 from vlmplan.experiments.bench_route import bench_instance
@@ -26,12 +24,7 @@ from vlmplan.route.lns import _rank, admissible_positions, best_candidates, leng
 # The bound
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    sizes=st.lists(st.integers(1, 4), min_size=1, max_size=6),
-    seed=st.integers(0, 2**31),
-    inf_frac=st.sampled_from([0.0, 0.2, 0.5]),
-)
+@small_matrices(max_examples=120, inf_fracs=(0.0, 0.2, 0.5))
 def test_bound_never_exceeds_the_optimum(sizes, seed, inf_frac):
     """Non-metric, asymmetric, partly unreachable: bound <= dp optimum, equal when it says exact."""
     dist, clusters, order, start, end = hyp_instance(len(sizes), sizes, seed, inf_frac)
@@ -80,12 +73,7 @@ def test_lns_reaches_the_optimum_on_small_instances(seed):
     assert sol.optimal == (sol.gap <= 1e-6)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    sizes=st.lists(st.integers(1, 4), min_size=2, max_size=6),
-    seed=st.integers(0, 2**31),
-    inf_frac=st.sampled_from([0.0, 0.3, 0.6]),
-)
+@small_matrices(max_examples=60, min_clusters=2)
 def test_lns_never_beats_the_optimum_and_never_invents_a_route(sizes, seed, inf_frac):
     inst = hyp_instance(len(sizes), sizes, seed, inf_frac)
     try:

@@ -7,11 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).parent))
-from route_instances import close, hyp_instance, positions, random_instance, solve  # noqa: E402
+from route_instances import close, hyp_instance, positions, random_instance, small_matrices, solve  # noqa: E402
 
 from vlmplan.errors import InfeasibleRoute, SolverError
 from vlmplan.experiments.bench_route import bench_instance
@@ -22,12 +20,7 @@ from vlmplan.route import gtsp_problem, route_cost, solve_dp, solve_gtsp
 # Dynamic programming
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    sizes=st.lists(st.integers(1, 4), min_size=1, max_size=6),
-    seed=st.integers(0, 2**31),
-    inf_frac=st.sampled_from([0.0, 0.3, 0.6]),
-)
+@small_matrices(max_examples=150)
 def test_dp_matches_brute_force_on_arbitrary_matrices(sizes, seed, inf_frac):
     """Non-metric, asymmetric, partly unreachable: dp and brute agree, or both find no route."""
     inst = hyp_instance(len(sizes), sizes, seed, inf_frac)

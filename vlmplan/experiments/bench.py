@@ -45,8 +45,8 @@ def bench_render(scene_name: str = "city_block", size: int = 512, repeats: int =
 def bench_route_text() -> str:
     from .bench_route import bench_route, format_table
 
-    return "route: exact GTSP solvers on random instances (k POIs x m candidates)\n" + format_table(
-        bench_route(progress=False))
+    title = "route: GTSP solvers (exact, and lns with its proven gap) on random instances (k POIs x m candidates)"
+    return title + "\n" + format_table(bench_route(progress=False))
 
 
 def bench_trajopt_text() -> str:

@@ -85,7 +85,7 @@ def _agree(row: dict) -> bool:
 def bench_route(
     sizes: Sequence[tuple[int, int]] = SIZES,
     seed: int = 0,
-    time_limit_s: float = 60.0,
+    time_limit_s: float = 20.0,
     progress: bool = True,
 ) -> list[dict]:
     """Time dp, lns, dfj and mtz on one instance per (k POIs, m candidates) size.
@@ -155,11 +155,11 @@ def format_table(rows: Sequence[dict]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """Print the benchmark table; ``--sizes 3x5,5x8 --time-limit 60 --seed 0``."""
+    """Print the benchmark table; ``--sizes 3x5,5x8 --time-limit 20 --seed 0``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default=",".join(f"{k}x{m}" for k, m in SIZES),
                     help="comma-separated KxM (POIs x candidates)")
-    ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per MIP solve")
+    ap.add_argument("--time-limit", type=float, default=20.0, help="seconds per MIP solve")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     sizes = [tuple(int(v) for v in s.split("x")) for s in args.sizes.split(",")]

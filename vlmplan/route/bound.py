@@ -1,33 +1,47 @@
 """Stage II-a lower bound: a Lagrangian path relaxation, so a heuristic route's gap is proven.
 
 The relaxation. Call a *walk* any sequence of k visits v_1..v_k, from the start to the end, in
-which (a) two consecutive visits belong to different clusters and (b) the visits of ordered
-clusters are, in the walk's order, exactly one visit of each of o_0, o_1, ..., o_{r-1} (the
-order ``p.order``). The walk may visit a free cluster twice and skip another. For penalties
-lam_c on the free clusters F,
+which (a) no cluster appears twice among three consecutive visits (so two consecutive visits
+are of different clusters, and no c -> c' -> c) and (b) the visits of ordered clusters are, in
+the walk's order, exactly one visit of each of o_0, o_1, ..., o_{r-1} (the order ``p.order``).
+The walk may visit a free cluster twice and skip another. For penalties lam_c on the free
+clusters F,
 
     Phi(lam) = min over walks W of [ len(W) - sum_{t: v_t free} lam_{cluster(v_t)} ] + sum_{c in F} lam_c.
 
 Claim: Phi(lam) <= the optimum, for every lam. Proof: every route (one visit per cluster,
-order kept) is a walk, and in it each free cluster appears exactly once, so its two penalty
-sums cancel and its bracket plus sum lam equals its length; the minimum over all walks is at
-most that of the optimal route. (A distance of inf only removes walks and routes alike.)
+order kept) is a walk, since it repeats no cluster at all, and in it each free cluster appears
+exactly once, so its two penalty sums cancel and its bracket plus sum lam equals its length; the
+minimum over all walks is at most that of the optimal route. (A distance of inf only removes
+walks and routes alike; no walk at all means no route.)
 
 Phi(lam) is a dynamic program over (visits so far t, ordered clusters so far j, last visit):
-layer t + 1 appends a free visit (j stays) or a visit of o_j (j + 1), one vectorised min-plus
-product per layer, O(k r K |V_F|) for r ordered clusters, K visits and |V_F| free visits. The
-order is enforced exactly; the free clusters' "once each" is only priced, by lam. The bound is
-max Phi(lam) over subgradient steps lam += step (1 - count_c) with the Polyak step
-step = alpha (upper - Phi) / ||g||^2 towards a known route length ``upper``; every Phi(lam)
-evaluated is itself a valid bound, so stopping early (``time_limit_s``, ``iterations``) only
-weakens it. A walk with every free cluster counted once is a route: then the bound is its
-length and that route is optimal.
+layer t + 1 appends a free visit (j stays) or a visit of o_j (j + 1). Rule (a) is the 2-cycle
+elimination of state-space relaxations: each state keeps its cheapest value, the cluster of
+that value's predecessor, and the cheapest value with a predecessor in another cluster, which
+a successor in that same cluster uses. Every cluster is padded to M candidate slots
+(:class:`Slots`) so that a layer is one vectorised min-plus product, O(k r K |V_F|) in all for r
+ordered clusters, K visits and |V_F| free visits. The order is enforced exactly; the free
+clusters' "once each" is only priced, by lam. The bound is max Phi(lam) over subgradient steps
+lam += step (1 - count_c) with the Polyak step step = alpha (upper - Phi) / ||g||^2 towards a
+known route length ``upper`` (alpha from 1, halved after 4 steps without progress, stopping
+below 1e-3); every
+Phi(lam) evaluated is itself a valid bound, so stopping early (``time_limit_s``,
+``iterations``) only weakens it. A walk with every free cluster counted once is a route: then
+the bound is its length and that route is optimal (``method="exact"``).
+
+How strong. On ``bench_instance(30, 20)`` it proves the lns route within 0.15% after 40 steps
+(about 4 s here); the relaxation's own limit is instance-dependent, e.g. 2.9% on
+``bench_instance(30, 20, seed=2)`` and 2.5% on ``bench_instance(30, 10)``, where the walks
+still bounce between free clusters near the ordered chain (c -> a -> b -> c); eliminating longer
+cycles (ng-routes) would close more at a larger state.
 
 Why not the LP relaxation of the DFJ model of :mod:`vlmplan.route.mip`: on these instances it
 is weak, because the fractional solution splits a cluster's unit between candidates and routes
-each share along different neighbours (measured on ``bench_instance(12, 20)``: LP with the
-cluster cuts 128.6 against the optimum 216.7; with visit-level subtour cuts added as well 191.1
-after some 70 rounds and 40 s; this relaxation gives > 214 in 0.2 s).
+each share along different neighbours (measured on ``bench_instance(12, 20)``, optimum 216.7:
+the LP with the cluster cuts of ``mip._lp_cuts`` gives 128.6 in 0.5 s; with visit-level subtour
+cuts x(out of S) >= z(S n V_i) added as well, 191.1 after 68 rounds and 40 s; this relaxation
+proves the optimum, 216.7, in 0.1 s).
 """
 
 from __future__ import annotations
@@ -269,7 +283,7 @@ def lower_bound(
                 alpha, stall = alpha / 2, 0
         if not sub.any():  # the walk is a route: the relaxation is exact here
             return Bound(phi, "exact", it, time.perf_counter() - t0, tuple(int(v) for v in S.visit[walk]))
-        if upper - best <= tol * max(abs(upper), 1.0) or alpha < 1e-4:
+        if upper - best <= tol * max(abs(upper), 1.0) or alpha < 1e-3:
             break
         if time_limit_s is not None and time.perf_counter() - t0 >= time_limit_s:
             break
