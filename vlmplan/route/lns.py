@@ -10,11 +10,12 @@ vectorised by :func:`best_candidates`. One iteration:
    q - 1 nearest clusters (nearest by the shortest distance between their candidates);
 2. repair: reinsert them one by one (in random order) at their cheapest admissible position with
    their cheapest candidate, the neighbours' candidates held fixed (:func:`cheapest_insertion`);
+   in half of the iterations each added length is scaled by 1 + 0.2 U(0, 1), to leave near ties;
 3. re-select every candidate for the new order exactly (:func:`best_candidates`), so the new
    route is never worse than the repaired one;
-4. accept the new order when it costs less than the current one times (1 + T), the threshold T
-   falling linearly from ``accept`` to 0 over the iterations (record-to-record travel), and keep
-   the best route seen.
+4. accept the new order when it beats the current one or costs less than the best one times
+   (1 + T), the threshold T falling linearly from ``accept`` to 0 over the iterations
+   (record-to-record travel), and keep the best route seen.
 
 It starts from the better of the greedy baseline (:func:`vlmplan.route.search.solve_greedy`) and a
 cheapest-insertion construction, both with their candidates re-selected. Unreachable (inf) pairs
