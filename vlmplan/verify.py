@@ -20,7 +20,8 @@ of its candidates. Then, instead of asking the judge about every prospect:
 
 The final route is optimal over the prospects and uses only verified candidates, so it is an
 optimal route over the candidates the eager pass (every node judged) would have found: the same
-length, for a fraction of the calls. A POI left without prospects gets refinement nodes as in
+length, for a fraction of the calls (beyond the dynamic program's reach, 14 POIs, the route
+solver is LNS and "optimal" holds within the gap it reports; vlmplan.route). A POI left without prospects gets refinement nodes as in
 :func:`vlmplan.perceive.refine` (around its located box, else near where the segmenter saw it).
 The ``vlm-box`` segmenter needs the judge's boxes, so it cannot run first: :func:`perceive_and_route`
 then falls back to the eager pass. Uses no annotations beyond the judge's and segmenter's answers.
