@@ -56,11 +56,11 @@ class PerceiveConfig:
     rejection (vlmplan.verify); the route is optimal over the same candidates as judging every
     node. False: judge every gated node (the eager pass)."""
     speculate: int = 8
-    """Lazy rounds: most nodes judged per round. Besides the route's unverified visits, a POI
-    the judge has turned down r times also has its next 2^r - 1 open prospects (the smallest
-    straight-line detours from the route) judged in the same round, so a POI with few true
-    candidates (a narrow 'in front') costs a handful of rounds, not one round of latency per
-    'no'. 0: only the route's visits (fewest calls, most rounds)."""
+    """Lazy rounds: most nodes judged per round. Besides the route's unverified visits, an 'in
+    front' POI the judge has turned down r times also has its next r open prospects (the likeliest, then
+    the smallest straight-line detours from the route) judged in the same round, so a POI with
+    few true candidates (a narrow 'in front') costs about sqrt(2n) rounds of latency for n
+    rejections, not n. 0: only the route's visits (fewest calls, most rounds)."""
     front_votes: int = 2
     """Lazy rounds, 'in front' POIs: the judge's answers narrow down where the object's front can
     be (vlmplan.front_belief); a direction is ruled out once this many answers contradict it,

@@ -9,9 +9,10 @@ of its candidates. Then, instead of asking the judge about every prospect:
 1. route over the prospects that are not yet rejected (the same GTSP and solver as always);
 2. ask the judge about every visited prospect not yet verified (one call per node, for all the
    POIs it is a prospect of; concurrently up to the judge's ``concurrency``); a 'no' rejects it.
-   A POI already turned down r times also has its next 2^r - 1 prospects judged in the same
-   round (``PerceiveConfig.speculate`` caps the round), so a POI with few true candidates costs
-   a few rounds of latency rather than one per 'no'; the extra answers only add knowledge;
+   An 'in front' POI already turned down r times also has its next r prospects judged in the
+   same round (``PerceiveConfig.speculate`` caps the round): n rejections then take about sqrt(2n) rounds
+   instead of n, for at most about sqrt(2n) calls more than asking one at a time; the extra
+   answers only add knowledge;
 3. once a POI has judge-confirmed views, its located box (vlmplan.locate) rejects, without a
    call, the prospects where its relation cannot hold (``locate.relation_possible``); for 'in
    front', the judge's answers so far also bound where the object's front can be
@@ -134,11 +135,13 @@ class _Book:
         return out
 
     def speculative(self, route: Route, planned: int) -> list[int]:
-        """Extra nodes for this round (PerceiveConfig.speculate): for each POI the route visits at
-        an unverified prospect and the judge has rejected r times, its next 2^r - 1 open prospects,
-        best first, until the round holds ``speculate`` nodes. Best: for 'in front', the highest
-        chance of a yes (vlmplan.front_belief), then for every POI the smallest straight-line
-        detour |prev - x| + |x - next| around the route's visit."""
+        """Extra nodes for this round (PerceiveConfig.speculate): for each 'in front' POI the route
+        visits at an unverified prospect and the judge has rejected r times, its next r open
+        prospects, best first, until the round holds ``speculate`` nodes. Best: the highest chance
+        of a yes (vlmplan.front_belief), then the smallest straight-line detour |prev - x| +
+        |x - next| around the route's visit. Only 'in front' POIs: elsewhere a 'no' is rare and
+        the next answer usually prunes more (the located box grows) than a guess would find
+        (measured: stadium 1, 8 calls in 8 rounds one at a time, 32 calls in 7 rounds guessing)."""
         budget = self.config.speculate - planned
         if budget <= 0:
             return []
@@ -147,7 +150,7 @@ class _Book:
         want: list[tuple[float, int]] = []
         for c in route.visits:
             j = c.poi_index
-            if c.node in self.verified[j] or not self.judged_no[j]:
+            if c.node in self.verified[j] or not self.judged_no[j] or self.fronts[j] is None:
                 continue
             w = where[j]
             prev, nxt = pos[max(w - 1, 0)], pos[min(w + 1, len(pos) - 1)]
@@ -160,7 +163,7 @@ class _Book:
             box = self.located(j)
             chance = self.fronts[j].chance(x, box) if self.fronts[j] is not None and box is not None \
                 else np.zeros(len(open_))
-            best = np.lexsort((detour, -chance))[: (1 << min(self.judged_no[j], 16)) - 1]
+            best = np.lexsort((detour, -chance))[: self.judged_no[j]]
             want += [(-float(chance[b]), float(detour[b]), open_[b]) for b in best]
         out: list[int] = []
         for *_, i in sorted(want):
