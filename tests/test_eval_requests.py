@@ -41,3 +41,27 @@ def test_same_task_resolves_aliases_and_ignores_unordered_order():
     assert same_task(scene, a, b)
     assert not same_task(scene, a, Task((), (POI("crate", "over"), POI("van", "in_front"), POI("tower", "around"))))
     assert not same_task(scene, a, Task((POI("crate", "around"),), a.unordered))
+
+
+def test_requests_ask_only_for_relations_a_vehicle_can_fly():
+    """Over a door set in the lab's wall there is no free point (the region above it is a few
+    centimetres wide): generated requests never ask for it, and every relation they ask for has a
+    free viewpoint where it holds, checked here with the exact collision test of the soak."""
+    import numpy as np
+
+    from vlmplan.eval.requests import flyable_relations
+    from vlmplan.experiments.mesh_check import inside_solid, mesh_distance, mesh_index
+    from vlmplan.prm import default_margin
+    from vlmplan.relations import Box, sample_region
+
+    lab = load_scene("lab")
+    index = mesh_index(lab.vertices, lab.faces)
+    assert "over" not in flyable_relations(lab, lab.object("door"))
+    assert "over" in flyable_relations(lab, lab.object("table"))
+    rng = np.random.default_rng(0)
+    for r in generate_requests(lab, 30, seed=3):
+        for p in r.task.pois:
+            assert p.relation in flyable_relations(lab, lab.object(p.name), 3)
+            pts = sample_region(Box.of(lab.object(p.name)), p.relation, 256, rng)
+            free = (mesh_distance(pts, index) >= default_margin(lab)) & ~inside_solid(pts, lab)
+            assert free.any(), (p.name, p.relation)

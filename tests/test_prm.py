@@ -208,3 +208,29 @@ def test_poisson_sparsify(n, spacing, seed):
         assert (d < spacing + 1e-12).all()
     # seeded
     np.testing.assert_array_equal(keep, poisson_sparsify(pts, spacing, np.random.default_rng(seed)))
+
+
+def test_a_tight_cluster_of_new_points_joins_the_roadmap(toy_scene, toy_roadmap):
+    """Refinement adds a dozen points close together (above a small object): each point's k
+    nearest nodes are then mostly its own cluster, and the cluster still has to join the old
+    roadmap, not be dropped as a component of its own."""
+    from vlmplan.prm import extend_roadmap
+
+    rm = toy_roadmap
+    col = collider(toy_scene)
+    region = flight_region(toy_scene)
+    rng = np.random.default_rng(0)
+    centre = None
+    for i in rng.permutation(rm.n):  # a free spot away from every node, with free room around it
+        c = rm.nodes[i] + rng.normal(0.0, 1.0, 3) * 0.3 * rm.spacing
+        inner = np.all((c >= region[0] + 2 * rm.margin) & (c <= region[1] - 2 * rm.margin))
+        if inner and col.points_free(c[None], 4 * rm.margin)[0]:
+            centre = c
+            break
+    pts = centre + rng.uniform(-1, 1, (rm.config.k_neighbors + 2, 3)) * rm.margin
+    pts = pts[col.points_free(pts, 2 * rm.margin)]
+    assert len(pts) > rm.config.k_neighbors  # each point's k nearest include only its own cluster
+    out, added = extend_roadmap(toy_scene, rm, pts)
+    assert len(added) == len(pts) and out.n == rm.n + len(pts)
+    check_graph(out)
+    check_free(toy_scene, out)

@@ -243,7 +243,9 @@ def _drop_unused(nodes, edges, config: RoadmapConfig, scene: Scene):
 
 
 def extend_roadmap(scene: Scene, roadmap: Roadmap, points: np.ndarray, k: int | None = None) -> tuple[Roadmap, np.ndarray]:
-    """Add free points (m, 3) to the roadmap, joined by free edges to their k nearest nodes.
+    """Add free points (m, 3) to the roadmap, joined by free edges to their k nearest nodes and to
+    their k nearest existing nodes (a tight cluster of new points, as refinement adds above a
+    small object, would otherwise only join itself and be dropped).
 
     Returns the new roadmap and the indices of the added nodes that got connected (points that
     connect to nothing are dropped). Existing node indices are unchanged.
@@ -258,8 +260,12 @@ def extend_roadmap(scene: Scene, roadmap: Roadmap, points: np.ndarray, k: int | 
     k = k or roadmap.config.k_neighbors
     tree = cKDTree(nodes)
     _, nbr = tree.query(pts, k=min(k + 1, len(nodes)))
+    near_old = np.zeros((len(pts), 0), int)
+    if n0:
+        _, near_old = cKDTree(roadmap.nodes).query(pts, k=min(k, n0))
+        near_old = np.asarray(near_old).reshape(len(pts), -1)
     pairs = sorted({(min(n0 + i, int(j)), max(n0 + i, int(j))) for i in range(len(pts))
-                    for j in np.atleast_1d(nbr[i])[1:] if int(j) != n0 + i})
+                    for j in np.r_[np.atleast_1d(nbr[i])[1:], near_old[i]] if int(j) != n0 + i})
     new_edges = []
     if pairs:
         c = np.array(pairs)

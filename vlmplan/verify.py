@@ -256,16 +256,18 @@ def perceive_and_route(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, con
     rng = np.random.default_rng(seed)
     book = _Book(scene, task, segmenter, config, roadmap.config.seed)
     book.segment_nodes(roadmap)
-    refined, n0 = 0, roadmap.n
+    refined, n0 = [0] * len(task.pois), roadmap.n  # refinement rounds spent on each POI
     for _ in range(max_rounds):
         book.prune()
         missing = [j for j in range(len(task.pois)) if not book.open_candidates(j)]
         if missing:
-            if refined >= refine_rounds:
-                p = task.pois[missing[0]]
+            spent = [j for j in missing if refined[j] >= refine_rounds]
+            if spent:
+                p = task.pois[spent[0]]
                 raise NoCandidates(p.name, p.relation, roadmap.n)
-            pts = _refine_nodes(scene, roadmap, book, missing, refined, rng)
-            refined += 1
+            pts = _refine_nodes(scene, roadmap, book, missing, max(refined[j] for j in missing), rng)
+            for j in missing:
+                refined[j] += 1
             if len(pts):
                 roadmap, _ = extend_roadmap(scene, roadmap, pts)
                 book.segment_nodes(roadmap)

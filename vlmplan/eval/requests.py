@@ -7,7 +7,10 @@ sentence is phrased the way the oracle's rule parser (:mod:`vlmplan.vlm.rules`) 
 so that a table can average over dozens of requests per scene and extraction is exercised; the
 intended task comes with it, so extraction can be graded (:mod:`vlmplan.eval.extraction`).
 ``inside`` is left out: most annotated objects are solid, and a request no vehicle can fly is a
-failed run, not a measurement.
+failed run, not a measurement. For the same reason a relation is offered for an object only
+where it can be flown: some of ``FEASIBLE_SAMPLES`` viewpoints drawn where it holds
+(vlmplan.relations.sample_region) lie in the flight region with the roadmap's default clearance
+(over a door set in a wall there is no such point: the region above it is a few centimetres wide).
 """
 
 from __future__ import annotations
@@ -16,7 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry import collider, flight_region
+from ..prm import default_margin
+from ..relations import Box, sample_region
 from ..task import POI, Task
+
+FEASIBLE_SAMPLES = 128
+"""Viewpoints drawn per (object, relation) to decide whether the relation can be flown."""
 
 _PHRASES = {
     "over": ("fly over the {}", "look at the {} from above", "check the top of the {}"),
@@ -52,20 +61,40 @@ def _mentions(scene) -> dict[str, list[str]]:
     return out
 
 
+def flyable_relations(scene, obj, seed: int = 0) -> list[str]:
+    """The relations of ``obj`` a request may ask for: over, around and arbitrary, in front where
+    a front is annotated, each only if a viewpoint where it holds is free (module docstring)."""
+    rels = ["over", "around", "arbitrary"] + (["in_front"] if obj.front is not None else [])
+    col, margin, region = collider(scene), default_margin(scene), flight_region(scene)
+    rng = np.random.default_rng([seed, obj.index])
+    out = []
+    for rel in rels:
+        pts = sample_region(Box.of(obj), rel, FEASIBLE_SAMPLES, rng)
+        pts = pts[np.all((pts >= region[0]) & (pts <= region[1]), axis=1)]
+        if len(pts) and col.points_free(pts, margin).any():
+            out.append(rel)
+    return out
+
+
 def generate_requests(scene, n: int, seed: int = 0, max_pois: int = 3) -> list[GeneratedRequest]:
-    """``n`` requests from ``scene``'s annotated objects (seeded, reproducible)."""
+    """``n`` requests from ``scene``'s annotated objects (seeded, reproducible); objects with no
+    flyable relation (:func:`flyable_relations`) are never chosen."""
     if not scene.objects:
         raise ValueError(f"scene {scene.name!r} has no annotated objects to write requests about")
     rng = np.random.default_rng(seed)
     mentions = _mentions(scene)
-    objs = list(scene.objects)
+    flyable = {o.name: flyable_relations(scene, o, seed) for o in scene.objects}
+    objs = [o for o in scene.objects if flyable[o.name]]
+    if not objs:
+        raise ValueError(f"scene {scene.name!r}: no annotated object can be flown over, around or in front of "
+                         "with the default clearance inside its flight region")
     out = []
     for _ in range(int(n)):
         k = int(rng.integers(1, min(max_pois, len(objs)) + 1))
         chosen = [objs[i] for i in rng.choice(len(objs), k, replace=False)]
         pois, clauses = [], []
         for o in chosen:
-            rels = ["over", "around", "arbitrary"] + (["in_front"] if o.front is not None else [])
+            rels = flyable[o.name]
             rel = rels[int(rng.integers(len(rels)))]
             name = mentions[o.name][int(rng.integers(len(mentions[o.name])))]
             phrase = _PHRASES[rel][int(rng.integers(len(_PHRASES[rel])))]
