@@ -33,6 +33,7 @@ import numpy as np
 
 from ..relations import Box, relation_defined, relation_holds
 from ..render import six_views
+from ..vlm import openai as _openai_backend
 from ..vlm import prompts as _prompts
 from ..vlm.rules import parse_request
 from .openai_server import FakeOpenAIServer, Reply, image_urls, user_text
@@ -44,6 +45,10 @@ _REQUEST = re.compile(r'Now the real request: (".*?")', re.S)
 def _image_key(img: np.ndarray) -> str:
     a = np.ascontiguousarray(np.asarray(img, np.uint8))
     return hashlib.sha256(str(a.shape).encode() + a.tobytes()).hexdigest()
+
+
+def _url_key(url: str) -> str:
+    return hashlib.sha256(url.encode("ascii", "replace")).hexdigest()
 
 
 def _decode(url: str) -> np.ndarray:
@@ -74,6 +79,7 @@ class OracleServer(FakeOpenAIServer):
         self.min_pixels_frac = float(min_pixels_frac)
         self.prompt_tokens, self.completion_tokens = int(prompt_tokens), int(completion_tokens)
         self.positions: dict[str, np.ndarray] = {}
+        self.url_positions: dict[str, np.ndarray] = {}
         self.unknown_images = 0
         self.rate_limited = 0
         self._rng = random.Random(seed)
@@ -83,8 +89,11 @@ class OracleServer(FakeOpenAIServer):
     # ------------------------------------------------------------------ the labelling
     @contextmanager
     def watching(self):
-        """Record the position behind every judge composite built while the block runs."""
-        original = _prompts.views_image
+        """Record the position behind every judge composite built while the block runs (and, for
+        the openai backend, behind the data URL it encodes the composite into, so the server
+        finds it without decoding the image: the test double's work should not weigh on a
+        concurrency benchmark of the client it shares a process with)."""
+        original, original_url = _prompts.views_image, _openai_backend.image_data_url
 
         def recording(views, size=512):
             img = original(views, size)
@@ -92,11 +101,18 @@ class OracleServer(FakeOpenAIServer):
                 self.positions[_image_key(img)] = np.asarray(views[0].camera.position, float)
             return img
 
-        _prompts.views_image = recording
+        def recording_url(img, *a, **kw):
+            url = original_url(img, *a, **kw)
+            pos = self.positions.get(_image_key(img))
+            if pos is not None:
+                self.url_positions[_url_key(url)] = pos
+            return url
+
+        _prompts.views_image, _openai_backend.image_data_url = recording, recording_url
         try:
             yield self
         finally:
-            _prompts.views_image = original
+            _prompts.views_image, _openai_backend.image_data_url = original, original_url
 
     # ------------------------------------------------------------------ answering
     def _respond(self, h, body, reply):
@@ -131,7 +147,11 @@ class OracleServer(FakeOpenAIServer):
 
     def _judge(self, asked: list[dict], body: dict) -> str:
         urls = image_urls(body)
-        pos = self.positions.get(_image_key(_decode(urls[0]["url"]))) if urls else None
+        pos = None
+        if urls:
+            pos = self.url_positions.get(_url_key(urls[0]["url"]))
+            if pos is None:
+                pos = self.positions.get(_image_key(_decode(urls[0]["url"])))
         if pos is None:
             self.unknown_images += 1
             return json.dumps({"pois": [{"name": a["name"], "visible": False, "relation_ok": False,
