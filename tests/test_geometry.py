@@ -1,7 +1,8 @@
 """Collision queries against exact ones: trimesh closest points, contains, and pure-Python rays.
 
 The toy scene (tests/conftest.py) holds a closed box, a closed icosphere, a thin open quad (not
-watertight: only its distance counts) and an open ground plane.
+watertight: only its distance counts) and an open ground plane. The property tests run on every
+ray engine that imports here (vlmplan.raycast: embree always, open3d with the extra).
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial import cKDTree
 
-from vlmplan import geometry
+from vlmplan import geometry, raycast
+from vlmplan.distance_field import field_grid, inside_cells, mark_triangle_cells
 from vlmplan.errors import SceneError
 from vlmplan.geometry import Collider, collider, flight_region, sample_surface_covering
 from vlmplan.scenes import SceneBuilder
@@ -26,6 +28,8 @@ SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, Heal
 SCENE = build_toy_scene()
 COL = collider(SCENE)
 REGION = np.stack([COL.field.origin, COL.field.upper])  # the grid's extent (covers the flight region)
+ENGINES = raycast.available_engines()
+COLS = {name: collider(SCENE, name) for name in ENGINES}
 EXACT_RAYS = trimesh.ray.ray_triangle.RayMeshIntersector(SCENE.mesh)  # pure Python, float64
 
 
@@ -145,11 +149,19 @@ def dense_min_clearance(a, b, spacing: float) -> float:
     return float(min(d.min(), exact_clearance(a + fine[:, None] * (b - a)).min()))
 
 
+def tolerance(col, points: np.ndarray) -> np.ndarray:
+    """(n,) metres: how far below the exact distance the collider's clearance may be (0: exact)."""
+    if not col.has_distance:
+        return np.zeros(len(points))
+    d = col.engine.distance(points)
+    return 2 * col.engine.distance_tolerance(points, d)
+
+
 @settings(max_examples=40, **SETTINGS)
-@given(segs=segments(), margin=st.sampled_from([0.0, 0.05, 0.3]))
-def test_segments_free_is_sound_and_not_overcautious(segs, margin):
+@given(segs=segments(), margin=st.sampled_from([0.0, 0.05, 0.3]), engine=st.sampled_from(ENGINES))
+def test_segments_free_is_sound_and_not_overcautious(segs, margin, engine):
     a, b = segs
-    free = COL.segments_free(a, b, margin)
+    free = COLS[engine].segments_free(a, b, margin)
     # a point on a face is inside or not by convention: only count ends clearly inside
     ends_inside = np.zeros(len(a), bool)
     for end in (a, b):
@@ -192,7 +204,8 @@ def test_segments_free_known_cases():
 # distance field
 
 
-FIELDS = {"default": COL.field, "coarse": COL.field_at(0.3)}
+FIELDS = {f"{name} {size}": (col.field if size == "default" else col.field_at(0.3))
+          for name, col in COLS.items() for size in ("default", "coarse")}
 
 
 @settings(max_examples=30, **SETTINGS)
@@ -215,7 +228,9 @@ def test_lower_bound_is_not_vacuous():
         exact = exact_clearance(pts[free])
         gap = exact - lb
         assert np.isfinite(lb).all()
-        assert np.median(gap) < 3 * field.error_bound, (np.median(gap), field.error_bound)
+        # the exact-band field's values are lower bounds already (error_bound 0): its gap is the
+        # distance to the best of the 8 corners, about a voxel
+        assert np.median(gap) < 3 * field.error_bound + 1.5 * field.voxel, (np.median(gap), field.error_bound)
         assert np.mean(lb > 0) > 0.8  # most free space is certified free
 
 
@@ -226,8 +241,9 @@ def test_lower_bound_outside_grid_is_minus_inf():
 
 
 def test_field_error_bound_matches_its_construction():
-    for f in FIELDS.values():
-        assert f.error_bound == pytest.approx(0.5 * f.voxel + np.sqrt(3) / 2 * f.voxel)
+    for name, f in FIELDS.items():
+        exact_band = COLS[name.split()[0]].has_distance
+        assert f.error_bound == (0.0 if exact_band else pytest.approx(0.5 * f.voxel + np.sqrt(3) / 2 * f.voxel))
         assert np.all(f.origin <= flight_region(SCENE)[0]) and np.all(f.upper >= flight_region(SCENE)[1])
         assert np.any(f.values < 0)  # solids are marked inside
 
@@ -284,21 +300,23 @@ def test_inside_overlap_points():
 
 
 @settings(max_examples=30, **SETTINGS)
-@given(pts=query_points())
-def test_inside_agrees_with_trimesh_contains(pts):
+@given(pts=query_points(), engine=st.sampled_from(ENGINES))
+def test_inside_agrees_with_trimesh_contains(pts, engine):
     d = exact_clearance(pts)
     pts = pts[d > 1e-6]
-    assert np.array_equal(COL.inside(pts), exact_inside(pts))
+    assert np.array_equal(COLS[engine].inside(pts), exact_inside(pts))
 
 
 @settings(max_examples=30, **SETTINGS)
-@given(pts=query_points(), margin=st.sampled_from([0.0, 0.02, 0.1, 0.5]))
-def test_points_free_agrees_with_exact(pts, margin):
+@given(pts=query_points(), margin=st.sampled_from([0.0, 0.02, 0.1, 0.5]), engine=st.sampled_from(ENGINES))
+def test_points_free_agrees_with_exact(pts, margin, engine):
+    col = COLS[engine]
     d = exact_clearance(pts)
-    keep = np.abs(d - margin) > 1e-6
+    # exact up to the clearance's tolerance, where it may only say "not free" (conservative)
+    keep = (d < margin - 1e-6) | (d > margin + 1e-6 + tolerance(col, pts)) if margin > 0 else np.abs(d) > 1e-6
     pts, d = pts[keep], d[keep]
     expected = ~exact_inside(pts) & (d >= margin)
-    assert np.array_equal(COL.points_free(pts, margin), expected)
+    assert np.array_equal(col.points_free(pts, margin), expected)
 
 
 def test_no_solids_means_nothing_inside():
@@ -409,12 +427,73 @@ def test_sample_surface_covering_on_scene_and_clipped():
 def test_collider_refuses_without_embree(monkeypatch):
     monkeypatch.setattr(trimesh.ray, "has_embree", False)
     with pytest.raises(SceneError, match="embreex"):
-        Collider(SCENE)
+        Collider(SCENE, "embree")
+    # with neither engine, "auto" refuses in one line naming both (never the pure-Python rays)
+    monkeypatch.setattr(raycast, "_open3d_failure", "import open3d failed: ImportError: No module named 'open3d'")
     fresh = build_toy_scene()
-    with pytest.raises(SceneError, match="embreex"):
+    with pytest.raises(SceneError, match="embreex.*open3d.*not used") as err:
         geometry.collider(fresh)
+    assert "\n" not in str(err.value)
 
 
 def test_collider_is_cached_per_scene():
     assert collider(SCENE) is COL
     assert collider(build_toy_scene()) is not COL
+
+
+# ---------------------------------------------------------------------------------------------
+# the field's construction (vlmplan.distance_field)
+
+
+def _every_centre_inside(col, grid) -> np.ndarray:
+    """Brute force: the inside test on every voxel centre."""
+    ijk = np.argwhere(np.ones(grid.shape, bool))
+    return col.inside(grid.centres(ijk)).reshape(grid.shape)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("which", ["toy", "overlap"])
+def test_inside_cells_equal_testing_every_centre(which, engine):
+    scene = SCENE if which == "toy" else OVERLAP
+    col = collider(scene, engine)
+    grid = field_grid(flight_region(scene), voxel=0.25 if which == "toy" else 0.11)
+    marked = mark_triangle_cells(scene.vertices, scene.faces, grid)
+    fast = inside_cells(col, grid, marked)
+    slow = _every_centre_inside(col, grid)
+    on_face = (exact_clearance(grid.centres(np.argwhere(fast != slow))) < 1e-6) if (fast != slow).any() else []
+    assert np.all(on_face), np.argwhere(fast != slow)[:5]
+    assert fast.sum() > 100  # the solids are in there
+
+
+def test_marked_cells_cover_the_surface_and_project_outside_triangles():
+    grid = field_grid(np.array([[-2.0, -2.0, 0.0], [2.0, 2.0, 2.0]]), voxel=0.2)
+    marked = mark_triangle_cells(SCENE.vertices, SCENE.faces, grid)
+    pts, _ = trimesh.sample.sample_surface(SCENE.mesh, 20_000, seed=4)
+    g = (pts - grid.origin) / grid.voxel
+    inside_grid = np.all((g > -0.5) & (g < np.array(grid.shape) - 0.5), axis=1)
+    ijk = np.rint(g[inside_grid]).astype(int)
+    assert marked[tuple(ijk.T)].all()
+    # a triangle wholly beyond the grid marks the boundary cells its box projects onto
+    far = np.array([[10.0, 0.0, 1.0], [11.0, 0.0, 1.0], [10.0, 0.5, 1.0]])
+    m = mark_triangle_cells(far, np.array([[0, 1, 2]]), grid)
+    assert m.sum() > 0 and np.all(np.argwhere(m)[:, 0] == grid.shape[0] - 1)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_field_bounds_surfaces_beyond_its_grid(engine):
+    """A wall just outside the grid (the mesh is larger than the flight region) still bounds it."""
+    b = SceneBuilder("walled")
+    b.add(trimesh.creation.box((0.5, 0.5, 0.5), trimesh.transformations.translation_matrix((0, 0, 1))), object="box")
+    wall, _ = quad((2.6, -3, 0), (0, 6, 0), (0, 0, 3))  # x = 2.6: beyond the grid of x <= 2 + 3 voxels
+    b.add(wall, object="wall")
+    scene = b.build(flight_bounds=np.array([[-2.0, -2.0, 0.0], [2.0, 2.0, 2.0]]))
+    col = Collider(scene, engine)
+    f = col.field_at(0.1)
+    assert f.upper[0] < 2.6
+    rng = np.random.default_rng(3)
+    pts = f.origin + rng.random((4000, 3)) * (f.upper - f.origin)
+    lb = f.lower_bound(pts)
+    exact = trimesh.proximity.closest_point(scene.mesh, pts)[1]
+    assert np.all(lb <= exact + 1e-9), np.max(lb - exact)
+    near_wall = pts[:, 0] > 2.2
+    assert np.any(near_wall & (lb > 0.05))  # and not vacuous there

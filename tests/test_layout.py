@@ -33,7 +33,7 @@ APPLICATION = ("vlmplan.cli", "vlmplan.pipeline", "vlmplan.plan_config", "vlmpla
                "vlmplan.experiments", "vlmplan.eval", "vlmplan.sft")
 FORBIDDEN_FOR_CORE = ("vlmplan.cli", "vlmplan.pipeline", "vlmplan.plan_config", "vlmplan.plan_result", "vlmplan.viz",
                       "vlmplan.experiments")
-HEAVY = ("torch", "transformers", "openai", "jax", "ray")
+HEAVY = ("torch", "transformers", "openai", "jax", "ray", "open3d")
 
 
 def _module_name(path: Path) -> str:

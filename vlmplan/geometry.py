@@ -1,157 +1,85 @@
 """Collision queries against a scene: inside tests, clearance, segment checks, a distance field.
 
-Everything is batched numpy. Rays go through embree (trimesh + embreex); the pure-Python ray
-fallback is about 10,000x slower, so :func:`collider` refuses to run without embree.
+Everything is batched numpy. Rays go through a ray engine (vlmplan.raycast: embree via
+trimesh + embreex, or Open3D's RaycastingScene); trimesh's pure-Python ray fallback is about
+10,000x slower, so no collider is made without one of them.
 
 Free space
     A point is *free with margin m* when it is outside every closed (watertight) part of the scene
     and its distance to every triangle is at least m. Parts that are not closed are thin surfaces:
     only their distance counts.
 
-Distance field (:class:`DistanceField`)
-    A voxel grid of signed distance built in well under a second: the surface is sampled at
-    spacing ``s = h/2`` (h = voxel edge), sample voxels and voxel centres inside solids are
-    marked occupied, and two Euclidean distance transforms give the distance of each free voxel
-    centre to the nearest marked centre. Because every surface point is within ``s`` of a sample
-    and every sample within ``sqrt(3)/2 h`` of its voxel centre, the true distance at a free
-    centre c is at least ``grid(c) - (s + sqrt(3)/2 h)`` (``DistanceField.error_bound``). For any
-    point p, ``DistanceField.lower_bound(p) = max over the 8 surrounding centres of
-    grid(c) - error_bound - |p - c|`` is then a guaranteed lower bound of the clearance (distance
-    is 1-Lipschitz), and a positive value also certifies that p is not inside a solid (a segment
-    from an outside centre to an inside point crosses the surface). Tests check both claims
-    against exact queries.
+Clearance
+    With an engine that answers distance queries (Open3D), :meth:`Collider.clearance` is its
+    float32 distance less a rounding tolerance: never above the exact distance, and within twice
+    the tolerance (about 1e-5 of the scene's size) below it, so decisions made on it
+    (points_free, segments_free, the trajectory certificate) are conservative. Without one it is
+    exact (trimesh's closest points, slow: about 1000 points/s).
+
+The distance field (vlmplan.distance_field) bounds the clearance from below on a voxel grid;
+queries use it first and fall back to the inside test and the clearance only where it is unsure.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
 from functools import cached_property
 
 import numpy as np
 import trimesh
-from scipy import ndimage
 
-from .errors import SceneError
+from .distance_field import DistanceField, build_distance_field, sample_surface_covering
+from .raycast import ENV_VAR, make_engine, resolve_engine
 from .scene import Scene
+
+__all__ = ["Collider", "DistanceField", "build_distance_field", "collider", "flight_region",
+           "sample_surface_covering"]
 
 _RAY_DIRS_INSIDE = np.array([[0.01234, 0.04567, 1.0], [0.93, -0.0571, -0.3619], [-0.4133, 0.8914, -0.1862]])
 _RAY_DIRS_INSIDE /= np.linalg.norm(_RAY_DIRS_INSIDE, axis=1, keepdims=True)
 
 
-@dataclass(frozen=True, eq=False)
-class DistanceField:
-    """Signed distance on a regular grid (positive in free space), metres, world frame."""
-
-    origin: np.ndarray
-    """(3,) metres: world position of voxel centre (0, 0, 0)."""
-    voxel: float
-    """Voxel edge h, metres."""
-    values: np.ndarray
-    """(nx, ny, nz) float32: grid distance at voxel centres (negative inside solids)."""
-    error_bound: float
-    """Metres: true distance at a free centre >= values - error_bound."""
-
-    @property
-    def shape(self) -> tuple[int, int, int]:
-        return tuple(self.values.shape)
-
-    @property
-    def upper(self) -> np.ndarray:
-        """(3,) metres: world position of the last voxel centre."""
-        return self.origin + (np.array(self.values.shape) - 1) * self.voxel
-
-    def _corners(self, points: np.ndarray):
-        g = (np.asarray(points, float) - self.origin) / self.voxel
-        hi = np.array(self.values.shape) - 1
-        base = np.clip(np.floor(g), 0, hi - 1).astype(np.int64)
-        frac = g - base
-        return g, base, frac
-
-    def interpolate(self, points: np.ndarray) -> np.ndarray:
-        """(n,) trilinear interpolation of the grid at points (n, 3); clamped outside the grid."""
-        g, base, frac = self._corners(points)
-        frac = np.clip(frac, 0.0, 1.0)
-        out = np.zeros(len(g))
-        for dx in (0, 1):
-            for dy in (0, 1):
-                for dz in (0, 1):
-                    w = ((frac[:, 0] if dx else 1 - frac[:, 0]) * (frac[:, 1] if dy else 1 - frac[:, 1])
-                         * (frac[:, 2] if dz else 1 - frac[:, 2]))
-                    out += w * self.values[base[:, 0] + dx, base[:, 1] + dy, base[:, 2] + dz]
-        return out
-
-    def lower_bound(self, points: np.ndarray) -> np.ndarray:
-        """(n,) metres: guaranteed lower bound of the clearance at points (n, 3).
-
-        Positive means the point is free with at least that clearance; <= 0 means unknown.
-        Points outside the grid get -inf.
-        """
-        pts = np.asarray(points, float)
-        g, base, _ = self._corners(pts)
-        best = np.full(len(pts), -np.inf)
-        for dx in (0, 1):
-            for dy in (0, 1):
-                for dz in (0, 1):
-                    idx = base + (dx, dy, dz)
-                    c = self.origin + idx * self.voxel
-                    val = self.values[idx[:, 0], idx[:, 1], idx[:, 2]] - self.error_bound
-                    best = np.maximum(best, val - np.linalg.norm(pts - c, axis=1))
-        outside = np.any((g < -1e-9) | (g > np.array(self.values.shape) - 1 + 1e-9), axis=1)
-        best[outside] = -np.inf
-        return best
-
-
 class Collider:
-    """Batched collision queries on one scene (use :func:`collider` to get the cached one)."""
+    """Batched collision queries on one scene (use :func:`collider` to get the cached one).
 
-    def __init__(self, scene: Scene):
-        if not trimesh.ray.has_embree:
-            raise SceneError("embree ray casting is not available: pip install embreex "
-                             "(the pure-Python fallback is ~10,000x slower and is not used)")
-        from trimesh.ray.ray_pyembree import RayMeshIntersector
+    ``engine``: the ray engine's name (vlmplan.raycast: ``auto``, ``embree``, ``open3d``;
+    None = ``$VLMPLAN_RAYCAST`` or ``auto``).
+    """
 
+    def __init__(self, scene: Scene, engine: str | None = None):
         self.scene = scene
         self.mesh = scene.mesh
-        self.intersector = RayMeshIntersector(self.mesh)
+        self.engine = make_engine(engine, scene.vertices, scene.faces)
         part = scene.face_part if scene.face_part is not None else np.zeros(scene.n_faces, np.int32)
         solid = scene.part_solid if scene.part_solid is not None else np.zeros(int(part.max()) + 1, bool)
         self._face_part = part
         self._part_solid = np.asarray(solid, bool)
 
+    @property
+    def has_distance(self) -> bool:
+        """Whether clearance comes from the engine's distance queries (else trimesh's exact ones)."""
+        return bool(self.engine.supports_distance)
+
+    @property
+    def has_solids(self) -> bool:
+        return bool(self._part_solid.any())
+
     # ---- rays ------------------------------------------------------------------------------
     def first_hit(self, origins: np.ndarray, directions: np.ndarray, barycentric: bool = False):
         """Face id (n,) int (-1 = miss) and ray parameter t (n,) (inf = miss) of the first hit;
-        with ``barycentric``, also embree's (u, v) (n,) each: the hit is (1-u-v) v0 + u v1 + v v2.
+        with ``barycentric``, also the engine's (u, v) (n,) each: the hit is (1-u-v) v0 + u v1 + v v2.
 
-        directions need not be unit; t is in units of |direction|.
+        directions need not be unit; t is in units of |direction| (float64, from the face's plane).
         """
-        o = np.ascontiguousarray(origins, dtype=np.float64)
-        d = np.ascontiguousarray(directions, dtype=np.float64)
-        # embree needs no unit directions: skip trimesh's normalising copy (a third of the time)
+        hits = self.engine.first_hit(origins, directions, barycentric)
         if barycentric:
-            res = self.intersector._scene.run(o, d, output=1)
-            tri = np.asarray(res["primID"], dtype=np.int64)
-            tri[np.asarray(res["geomID"]) < 0] = -1
-            uv = (np.asarray(res["u"], np.float64), np.asarray(res["v"], np.float64))
-        else:
-            tri = np.asarray(self.intersector._scene.run(o, d), dtype=np.int64)
-        t = np.full(len(o), np.inf)
-        hit = tri >= 0
-        if hit.any():
-            fh = tri[hit]
-            v0 = self.scene.vertices[self.scene.faces[fh, 0]]
-            n = self.face_normals_raw[fh]
-            denom = np.einsum("ij,ij->i", n, d[hit])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                th = np.einsum("ij,ij->i", n, v0 - o[hit]) / denom
-            t[hit] = np.where(np.isfinite(th), np.maximum(th, 0.0), 0.0)
-        return (tri, t, uv) if barycentric else (tri, t)
+            return hits.face, hits.t, (hits.uv[:, 0], hits.uv[:, 1])
+        return hits.face, hits.t
 
-    @cached_property
+    @property
     def face_normals_raw(self) -> np.ndarray:
         """(F, 3) un-normalised face normals (cross product of two edges), cached."""
-        tri = self.mesh.vertices[self.mesh.faces]
-        return np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        return self.engine.face_normals_raw
 
     @cached_property
     def face_normals_unit(self) -> np.ndarray:
@@ -165,25 +93,38 @@ class Collider:
 
         Parity of the crossings of each solid part along three fixed, unrelated directions; the
         majority decides, so a ray grazing an edge does not flip the answer. Parts whose boxes
-        touch or overlap are cast on separate intersectors (see ``_solid_layers``), so a face
-        shared by two touching parts (where embree reports one hit for two faces) is seen by both.
+        touch or overlap are cast on separate engines (see ``_solid_layers``), so a face shared
+        by two touching parts (where a multi-hit ray can report one hit for two faces) is seen by both.
         """
         pts = np.atleast_2d(np.asarray(points, float))
-        if not self._part_solid.any() or len(pts) == 0:
+        if not self.has_solids or len(pts) == 0:
             return np.zeros(len(pts), bool)
-        lo, hi, parts = self._solid_boxes
-        idx, part = [], []
-        for j in range(len(parts)):  # a point can only be inside a part within the part's box
-            k = np.flatnonzero(np.all((pts >= lo[j]) & (pts <= hi[j]), axis=1))
-            idx.append(k)
-            part.append(np.full(len(k), parts[j]))
-        idx, part = np.concatenate(idx), np.concatenate(part)
+        idx, part = self._box_candidates(pts)
         out = np.zeros(len(pts), bool)
         out[idx[self._inside_part(pts[idx], part)]] = True
         return out
 
+    def _box_candidates(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(point index (k,), solid part (k,)) of every point within a solid part's box (a point
+        can only be inside a part within the part's box): a sweep over the points sorted by x."""
+        lo, hi, parts = self.solid_boxes
+        order = np.argsort(pts[:, 0], kind="stable")
+        xs = pts[order, 0]
+        first = np.searchsorted(xs, lo[:, 0], "left")
+        last = np.searchsorted(xs, hi[:, 0], "right")
+        idx, part = [], []
+        for j in np.flatnonzero(last > first):
+            k = order[first[j]:last[j]]
+            q = pts[k, 1:]
+            k = k[np.all((q >= lo[j, 1:]) & (q <= hi[j, 1:]), axis=1)]
+            idx.append(k)
+            part.append(np.full(len(k), parts[j]))
+        if not idx:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        return np.concatenate(idx), np.concatenate(part)
+
     @cached_property
-    def _solid_boxes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def solid_boxes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Bounding boxes lo (S, 3), hi (S, 3) of the solid parts, and their part indices (S,)."""
         parts = np.flatnonzero(self._part_solid)
         lo = np.full((len(self._part_solid), 3), np.inf)
@@ -195,16 +136,14 @@ class Collider:
 
     @cached_property
     def _solid_layers(self) -> tuple[np.ndarray, list]:
-        """Solid parts in layers whose boxes are pairwise disjoint, each layer on its own intersector.
+        """Solid parts in layers whose boxes are pairwise disjoint, each layer on its own engine.
 
         Solids that touch or overlap can have coincident faces (a shared top, a box on a box); a
         multi-hit ray steps past all but one of the faces it meets at one point, which breaks the
         crossing parity. Within a layer no two parts share a point, so that cannot happen.
-        Returns the layer of each part (P,) (-1: not solid) and, per layer, (intersector, face_part).
+        Returns the layer of each part (P,) (-1: not solid) and, per layer, (engine, face_part).
         """
-        from trimesh.ray.ray_pyembree import RayMeshIntersector
-
-        lo, hi, parts = self._solid_boxes
+        lo, hi, parts = self.solid_boxes
         eps = 1e-6 * max(self.scene.diagonal, 1e-9)
         layer_of = np.full(len(self._part_solid), -1)
         boxes: list[tuple[list, list]] = []
@@ -221,31 +160,38 @@ class Collider:
         layers = []
         for k in range(len(boxes)):
             faces = np.flatnonzero(layer_of[self._face_part] == k)
-            sub = trimesh.Trimesh(self.mesh.vertices, self.mesh.faces[faces], process=False, validate=False)
-            layers.append((RayMeshIntersector(sub), self._face_part[faces]))
+            layers.append((make_engine(self.engine.name, self.mesh.vertices, self.mesh.faces[faces]),
+                           self._face_part[faces]))
         return layer_of, layers
 
     def _inside_part(self, points: np.ndarray, parts: np.ndarray) -> np.ndarray:
         """(n,) bool: points[i] is inside the solid part parts[i] (majority of three parities)."""
         votes = np.zeros(len(points), np.int8)
         layer_of, layers = self._solid_layers
-        for k, (intersector, face_part) in enumerate(layers):
+        for k, (engine, face_part) in enumerate(layers):
             sel = np.flatnonzero(layer_of[parts] == k)
             if len(sel) == 0:
                 continue
             for d in _RAY_DIRS_INSIDE:
-                dirs = np.broadcast_to(d, (len(sel), 3))
-                tri, ray = intersector.intersects_id(points[sel], dirs, multiple_hits=True)[:2]
-                tri, ray = np.asarray(tri, np.int64), np.asarray(ray, np.int64)
+                ray, tri = engine.all_hits(points[sel], np.broadcast_to(d, (len(sel), 3)))
                 own = face_part[tri] == parts[sel][ray]
                 votes[sel] += (np.bincount(ray[own], minlength=len(sel)) % 2).astype(np.int8)
         return votes >= 2
 
     def clearance(self, points: np.ndarray) -> np.ndarray:
-        """(n,) metres: exact distance to the nearest triangle (slow: ~1000 points/s)."""
+        """(n,) metres: distance to the nearest triangle, never above the exact one (see the module
+        docstring: the engine's distance less its tolerance, or trimesh's exact closest points)."""
         pts = np.atleast_2d(np.asarray(points, float))
         if len(pts) == 0:
             return np.zeros(0)
+        if self.has_distance:
+            d = self.engine.distance(pts)
+            return np.maximum(d - self.engine.distance_tolerance(pts, d), 0.0)
+        return self.clearance_exact(pts)
+
+    def clearance_exact(self, points: np.ndarray) -> np.ndarray:
+        """(n,) metres: exact distance to the nearest triangle (trimesh, float64; slow: ~1000 points/s)."""
+        pts = np.atleast_2d(np.asarray(points, float))
         out = np.empty(len(pts))
         for i in range(0, len(pts), 2048):
             _, d, _ = trimesh.proximity.closest_point(self.mesh, pts[i:i + 2048])
@@ -253,17 +199,22 @@ class Collider:
         return out
 
     def points_free(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
-        """(n,) bool: outside every solid and clearance >= margin (exact where the field is unsure)."""
+        """(n,) bool: outside every solid and clearance >= margin (the field first, then the
+        inside test and the clearance where the field is unsure)."""
         pts = np.atleast_2d(np.asarray(points, float))
-        lb = self.field.lower_bound(pts)
-        free = lb >= margin
-        unsure = ~free
-        if unsure.any():
-            idx = np.flatnonzero(unsure)
+        need = np.full(len(pts), float(margin))
+        return self._free_with(pts, need)
+
+    def _free_with(self, pts: np.ndarray, need: np.ndarray) -> np.ndarray:
+        """(n,) bool: pts (n, 3) are outside every solid with clearance >= need (n,)."""
+        free = self.field.lower_bound(pts) >= need
+        idx = np.flatnonzero(~free)
+        if len(idx):
             ok = ~self.inside(pts[idx])
-            if margin > 0 and ok.any():
-                near = idx[ok]
-                ok[ok] = self.clearance(pts[near]) >= margin
+            pos = ok & (need[idx] > 0)
+            if pos.any():
+                near = idx[pos]
+                ok[pos] = self.clearance(pts[near]) >= need[near]
             free[idx] = ok
         return free
 
@@ -271,8 +222,9 @@ class Collider:
         """(m,) bool: the straight segments a[i]->b[i] (m, 3) keep clearance >= margin throughout.
 
         A segment passes when it crosses no triangle (one ray each), its ends are free, and samples
-        at spacing s along it have clearance >= margin + s/2 (distance is 1-Lipschitz), checked on
-        the distance field's lower bound first and exactly only where that is not enough.
+        at spacing s <= margin / 2 along it have clearance >= margin + s/2 (distance is
+        1-Lipschitz), checked for all segments' samples at once: the distance field's lower bound
+        first, the clearance only where that is not enough.
         """
         a = np.atleast_2d(np.asarray(a, float))
         b = np.atleast_2d(np.asarray(b, float))
@@ -286,16 +238,18 @@ class Collider:
         ok &= self.points_free(a, 0.0) & self.points_free(b, 0.0)
         if margin <= 0 or not ok.any():
             return ok
-        step = 0.5 * margin
-        for i in np.flatnonzero(ok):
-            n = max(int(np.ceil(length[i] / step)), 1)
-            s = np.linspace(0.0, 1.0, n + 1)
-            pts = a[i] + s[:, None] * d[i]
-            need = margin + 0.5 * length[i] / n
-            lb = self.field.lower_bound(pts)
-            unsure = lb < need
-            if unsure.any():
-                ok[i] = bool(np.all(self.clearance(pts[unsure]) >= need))
+        seg = np.flatnonzero(ok)
+        n = np.maximum(np.ceil(length[seg] / (0.5 * margin)).astype(np.int64), 1)
+        owner = np.repeat(np.arange(len(seg)), n + 1)
+        start = np.r_[0, np.cumsum(n + 1)[:-1]]
+        s = (np.arange(len(owner)) - start[owner]) / n[owner]  # 0, 1/n, ..., 1 per segment
+        pts = a[seg][owner] + s[:, None] * d[seg][owner]
+        need = (margin + 0.5 * length[seg] / n)[owner]
+        lb = self.field.lower_bound(pts)
+        unsure = np.flatnonzero(lb < need)
+        if len(unsure):
+            bad = unsure[self.clearance(pts[unsure]) < need[unsure]]
+            ok[seg[np.unique(owner[bad])]] = False
         return ok
 
     # ---- the field -------------------------------------------------------------------------
@@ -312,13 +266,17 @@ class Collider:
         return cache[voxel]
 
 
-def collider(scene: Scene) -> Collider:
-    """The scene's collider, built once and cached on the scene object."""
-    cached = scene.__dict__.get("_collider")
-    if cached is None:
-        cached = Collider(scene)
-        scene.__dict__["_collider"] = cached
-    return cached
+def collider(scene: Scene, engine: str | None = None) -> Collider:
+    """The scene's collider on ray engine ``engine`` (None = the default, see vlmplan.raycast),
+    built once per engine and cached on the scene object."""
+    cache = scene.__dict__.setdefault("_colliders", {})
+    asked = engine or os.environ.get(ENV_VAR) or "auto"
+    col = cache.get(asked)
+    if col is None:
+        name = resolve_engine(asked)
+        col = cache.get(name) or Collider(scene, name)
+        cache[asked] = cache[name] = col
+    return col
 
 
 def flight_region(scene: Scene, margin_frac: float = 0.08) -> np.ndarray:
@@ -328,88 +286,3 @@ def flight_region(scene: Scene, margin_frac: float = 0.08) -> np.ndarray:
     b = scene.bounds
     pad = margin_frac * scene.diagonal
     return np.stack([b[0] - pad, b[1] + pad])
-
-
-def build_distance_field(col: Collider, region: np.ndarray, voxel: float | None = None,
-                         max_voxels: int = 2_000_000) -> DistanceField:
-    """Distance field over ``region`` (2, 3) grown by 3 voxels; see the module docstring."""
-    lo, hi = np.asarray(region[0], float), np.asarray(region[1], float)
-    if voxel is None:
-        voxel = float(np.cbrt(np.prod(hi - lo) / max_voxels))
-    voxel = float(voxel)
-    lo = lo - 3 * voxel
-    hi = hi + 3 * voxel
-    shape = np.maximum(np.ceil((hi - lo) / voxel).astype(int) + 1, 2)
-    occ = np.zeros(tuple(shape), bool)
-    spacing = 0.5 * voxel
-    samples = sample_surface_covering(col.mesh.vertices, col.mesh.faces, spacing, lo, hi)
-    ijk = np.rint((samples - lo) / voxel).astype(np.int64)
-    keep = np.all((ijk >= 0) & (ijk < shape), axis=1)
-    occ[tuple(ijk[keep].T)] = True
-    # voxel centres inside solids (only where solids are: scan their bounding boxes)
-    centres_inside = _inside_centres(col, lo, voxel, shape)
-    occ |= centres_inside
-    if not occ.any():
-        d_out = np.full(tuple(shape), np.inf, np.float32)
-        return DistanceField(lo, voxel, d_out, spacing + np.sqrt(3) / 2 * voxel)
-    d_out = ndimage.distance_transform_edt(~occ) * voxel
-    d_in = ndimage.distance_transform_edt(centres_inside) * voxel
-    values = np.where(centres_inside, -d_in, d_out).astype(np.float32)
-    return DistanceField(lo, voxel, values, spacing + np.sqrt(3) / 2 * voxel)
-
-
-def _inside_centres(col: Collider, lo: np.ndarray, voxel: float, shape) -> np.ndarray:
-    out = np.zeros(tuple(shape), bool)
-    if not col._part_solid.any():
-        return out
-    # candidate cells of each solid part: the voxel centres inside its bounding box
-    plo, phi, parts = col._solid_boxes
-    idx, part = [], []
-    for j in range(len(parts)):
-        a = np.clip(np.ceil((plo[j] - lo) / voxel).astype(int), 0, np.array(shape) - 1)
-        b = np.clip(np.floor((phi[j] - lo) / voxel).astype(int), 0, np.array(shape) - 1)
-        if np.all(b >= a):
-            g = np.stack(np.meshgrid(*[np.arange(a[i], b[i] + 1) for i in range(3)], indexing="ij"), -1)
-            idx.append(g.reshape(-1, 3))
-            part.append(np.full(len(idx[-1]), parts[j]))
-    if not idx:
-        return out
-    idx, part = np.concatenate(idx), np.concatenate(part)
-    for i in range(0, len(idx), 500_000):
-        chunk = idx[i:i + 500_000]
-        inside = col._inside_part(lo + chunk * voxel, part[i:i + 500_000])
-        out[tuple(chunk[inside].T)] = True
-    return out
-
-
-def sample_surface_covering(vertices: np.ndarray, faces: np.ndarray, spacing: float,
-                            lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> np.ndarray:
-    """(k, 3) points on the triangles such that every surface point is within ``spacing`` of one.
-
-    Each triangle with longest edge L gets a barycentric grid of n = ceil(L / spacing) steps;
-    triangles entirely outside [lo, hi] (grown by spacing) are skipped.
-    """
-    tri = vertices[faces]
-    if lo is not None:
-        tmin, tmax = tri.min(1), tri.max(1)
-        keep = np.all((tmax >= lo - spacing) & (tmin <= hi + spacing), axis=1)
-        tri = tri[keep]
-    if len(tri) == 0:
-        return np.zeros((0, 3))
-    edges = np.stack([np.linalg.norm(tri[:, 1] - tri[:, 0], axis=1), np.linalg.norm(tri[:, 2] - tri[:, 1], axis=1),
-                      np.linalg.norm(tri[:, 0] - tri[:, 2], axis=1)], 1).max(1)
-    n_steps = np.maximum(np.ceil(edges / spacing).astype(np.int64), 1)
-    out = [tri.reshape(-1, 3)]
-    for n in np.unique(n_steps):
-        if n == 1:
-            continue
-        sel = tri[n_steps == n]
-        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
-        m = (i + j) <= n
-        u, v = (i[m] / n), (j[m] / n)
-        w = 1 - u - v
-        bary = np.stack([w, u, v], 1)  # (q, 3)
-        chunk = max(1, 2_000_000 // len(bary))
-        for k in range(0, len(sel), chunk):
-            out.append(np.einsum("qk,tkd->tqd", bary, sel[k:k + chunk]).reshape(-1, 3))
-    return np.concatenate(out)

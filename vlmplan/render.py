@@ -1,4 +1,7 @@
-"""A ray-cast renderer on embree: colour (face colours and UV textures), depth and object ids.
+"""A ray-cast renderer: colour (face colours and UV textures), depth and object ids.
+
+Rays go through the collider's ray engine (vlmplan.raycast: Open3D's RaycastingScene when it
+imports, else embree); ``engine=`` picks one by name.
 
 Camera frame (OpenCV): x right, y down, z forward. ``T_world_cam`` maps camera coordinates to
 world coordinates. ``six_views`` renders the paper's six axis-aligned 90-degree views
@@ -8,7 +11,10 @@ the picture the VLM is shown.
 
 from __future__ import annotations
 
+import os
+import threading
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -21,6 +27,12 @@ VIEW_NAMES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
 VIEW_DIRS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
 _VIEW_UPS = np.array([[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 1, 0], [0, 1, 0]], float)
 _LIGHT = np.array([0.35, 0.25, 0.9]) / np.linalg.norm([0.35, 0.25, 0.9])
+_LIGHT32 = _LIGHT.astype(np.float32)
+VIEW_THREADS = min(2, os.cpu_count() or 1)
+"""Threads rendering the six views at once, on engines that release the GIL (Open3D: 1.3-1.6x
+faster six views on 2 cores; embree holds it, so it renders them one after another)."""
+_pool: ThreadPoolExecutor | None = None
+_lock = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -115,6 +127,32 @@ def _world_rays(width: int, height: int, fov_y_deg: float, R_bytes: bytes) -> np
     return out
 
 
+def _rays32(cameras: Sequence[Camera], dirs: np.ndarray) -> np.ndarray:
+    """(n, 3) float32 copy of the cameras' ray directions (cached per orientation for one camera)."""
+    if len(cameras) > 1:
+        return dirs.astype(np.float32)
+    c = cameras[0]
+    R = np.ascontiguousarray(c.T_world_cam[:3, :3], float)
+    return _world_rays32(c.width, c.height, float(c.fov_y_deg), R.tobytes())
+
+
+@lru_cache(maxsize=32)
+def _world_rays32(width: int, height: int, fov_y_deg: float, R_bytes: bytes) -> np.ndarray:
+    out = _world_rays(width, height, fov_y_deg, R_bytes).astype(np.float32)
+    out.setflags(write=False)
+    return out
+
+
+@lru_cache(maxsize=8)
+def _ray_lengths(width: int, height: int, fov_y_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """|d| (H*W,) float32 of the camera-frame rays (z = 1; a rotation keeps it) and 1 / |d|."""
+    n = np.linalg.norm(_camera_rays(width, height, fov_y_deg), axis=1).astype(np.float32)
+    inv = (1.0 / n).astype(np.float32)
+    n.setflags(write=False)
+    inv.setflags(write=False)
+    return n, inv
+
+
 @dataclass(frozen=True, eq=False)
 class View:
     """One rendered image with its buffers."""
@@ -133,52 +171,52 @@ class View:
     """View label (+X, ... for the six views)."""
 
 
-def render_view(scene: Scene, camera: Camera) -> View:
-    """Ray-cast one view of ``scene``."""
-    return render_many(scene, [camera])[0]
+def render_view(scene: Scene, camera: Camera, engine: str | None = None) -> View:
+    """Ray-cast one view of ``scene`` (``engine``: a vlmplan.raycast name; None = the default)."""
+    return render_many(scene, [camera], engine=engine)[0]
 
 
-def render_many(scene: Scene, cameras: Sequence[Camera], names: Sequence[str] | None = None) -> list[View]:
-    """Ray-cast several views in one embree call (faster than one call each)."""
-    col = collider(scene)
-    dirs = np.concatenate([c.ray_directions() for c in cameras])
-    origins = np.concatenate([np.broadcast_to(c.position, (c.width * c.height, 3)) for c in cameras])
-    tri, t, uv = col.first_hit(origins, dirs, barycentric=True)
-    hit = tri >= 0
-    rgb = np.empty((len(tri), 3), np.float32)
-    miss = ~hit
-    if miss.any():
-        rgb[miss] = np.concatenate([_background_of(scene, c) for c in cameras])[miss]
-    if hit.any():
-        f = tri[hit]
-        dh = dirs[hit]
-        th = t[hit]
-        u, v = uv[0][hit], uv[1][hit]
-        base = _surface_colour(scene, f, None, np.stack([1.0 - u - v, u, v], 1))
-        n = _unit_normals(scene, f)
-        dnorm = np.linalg.norm(dh, axis=1)
-        lam = np.abs(n @ _LIGHT)
-        facing = np.abs(np.einsum("ij,ij->i", n, dh)) / dnorm
-        shade = (0.55 + 0.3 * lam + 0.2 * facing).astype(np.float32)
-        col_hit = base * shade[:, None]
-        if scene.medium == "water":  # underwater haze
-            k = np.exp(-(th * dnorm) / (0.6 * scene.diagonal)).astype(np.float32)[:, None]
-            col_hit = col_hit * k + np.array([20, 70, 95], np.float32) * (1 - k)
-        rgb[hit] = np.clip(col_hit, 0, 255)
+def render_many(scene: Scene, cameras: Sequence[Camera], names: Sequence[str] | None = None,
+                engine: str | None = None) -> list[View]:
+    """Ray-cast several views in one engine call (``engine``: a vlmplan.raycast name; None = the default)."""
+    col = collider(scene, engine)
+    dirs = np.concatenate([c.ray_directions() for c in cameras]) if len(cameras) > 1 else cameras[0].ray_directions()
+    origins = (np.concatenate([np.broadcast_to(c.position, (c.width * c.height, 3)) for c in cameras])
+               if len(cameras) > 1 else cameras[0].position)
+    face, t, (u, v) = col.first_hit(origins, dirs, barycentric=True)
+    hit = face >= 0
+    # every pixel is shaded as if it hit (misses: face 0, untextured), then misses take the background
+    f = np.where(hit, face, 0)
+    lengths = [_ray_lengths(c.width, c.height, float(c.fov_y_deg)) for c in cameras]
+    dnorm = np.concatenate([n for n, _ in lengths]) if len(cameras) > 1 else lengths[0][0]
+    inv_norm = np.concatenate([i for _, i in lengths]) if len(cameras) > 1 else lengths[0][1]
+    base = _surface_colour(scene, f, None, uv=(u, v), valid=hit)
+    n = col.face_normals_unit[f]
+    lam = np.abs(n @ _LIGHT32)
+    facing = np.abs(np.einsum("ij,ij->i", n, _rays32(cameras, dirs))) * inv_norm
+    shade = np.float32(0.55) + np.float32(0.3) * lam + np.float32(0.2) * facing
+    col_hit = base * shade[:, None]
+    if scene.medium == "water":  # underwater haze
+        with np.errstate(over="ignore", invalid="ignore"):
+            k = np.exp(-(t * dnorm) / (0.6 * scene.diagonal)).astype(np.float32)[:, None]
+        col_hit = col_hit * k + np.array([20, 70, 95], np.float32) * (1 - k)
+    background = np.concatenate([_background_of(scene, c) for c in cameras]) if len(cameras) > 1 \
+        else _background_of(scene, cameras[0])
+    rgb = np.where(hit[:, None], np.clip(col_hit, 0, 255), background).astype(np.uint8)
     depth = np.where(hit, t, np.inf)  # dirs have camera-z = 1, so t is z depth
-    obj = np.full(len(tri), -1, np.int32)
-    obj[hit] = scene.face_object[tri[hit]]
+    obj = np.where(hit, scene.face_object[f], -1).astype(np.int32)
     views, start = [], 0
     for i, c in enumerate(cameras):
         H, W = c.height, c.width
         sl = slice(start, start + H * W)
         start += H * W
-        views.append(View(rgb[sl].reshape(H, W, 3).astype(np.uint8), depth[sl].reshape(H, W),
-                          obj[sl].reshape(H, W), tri[sl].reshape(H, W), c, names[i] if names else ""))
+        views.append(View(rgb[sl].reshape(H, W, 3), depth[sl].reshape(H, W),
+                          obj[sl].reshape(H, W), face[sl].reshape(H, W), c, names[i] if names else ""))
     return views
 
 
-def top_view(scene: Scene, pixels: int = 800, bounds: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def top_view(scene: Scene, pixels: int = 800, bounds: np.ndarray | None = None,
+             engine: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """An orthographic view straight down: (H, W, 3) uint8 image and its extent
     [x_min, x_max, y_min, y_max] in metres (for matplotlib's imshow(extent=...))."""
     b = scene.bounds if bounds is None else np.asarray(bounds, float)
@@ -191,7 +229,7 @@ def top_view(scene: Scene, pixels: int = 800, bounds: np.ndarray | None = None) 
     X, Y = np.meshgrid(x, y)
     origins = np.stack([X.ravel(), Y.ravel(), np.full(X.size, scene.bounds[1, 2] + 1.0)], 1)
     dirs = np.broadcast_to(np.array([0.0, 0.0, -1.0]), origins.shape)
-    tri, t = collider(scene).first_hit(origins, dirs)
+    tri, t = collider(scene, engine).first_hit(origins, dirs)
     hit = tri >= 0
     rgb = np.empty((len(tri), 3), np.float32)
     rgb[~hit] = (235, 235, 235)
@@ -208,35 +246,49 @@ def _unit_normals(scene: Scene, faces: np.ndarray) -> np.ndarray:
 
 
 def _surface_colour(scene: Scene, faces: np.ndarray, points: np.ndarray | None,
-                    barycentric: np.ndarray | None = None) -> np.ndarray:
+                    uv: tuple[np.ndarray, np.ndarray] | None = None, valid: np.ndarray | None = None) -> np.ndarray:
     """(n, 3) float32 colour of hits on ``faces`` at ``points`` (n, 3), or at the hits'
-    ``barycentric`` (n, 3) coordinates when the ray caster gave them."""
+    barycentric ``uv`` ((n,) u and (n,) v: the hit is (1-u-v) v0 + u v1 + v v2) when the ray
+    engine gave them; ``valid`` (n,) bool: only these are textured (the others are misses)."""
     out = scene.face_rgb[faces].astype(np.float32)  # (n, 3)
     if scene.face_texture is None:
         return out
     tex_id = scene.face_texture[faces]
-    textured = tex_id >= 0
+    textured = tex_id >= 0 if valid is None else (tex_id >= 0) & valid
     if not textured.any():
         return out
     import trimesh
 
-    ft = faces[textured]
-    if barycentric is not None:
-        bary = barycentric[textured]
+    idx = np.flatnonzero(textured)
+    ft = faces[idx]
+    if uv is not None:
+        u, v = uv[0][idx], uv[1][idx]
+        bary = np.stack([1.0 - u - v, u, v], 1)
     else:
-        bary = trimesh.triangles.points_to_barycentric(scene.vertices[scene.faces[ft]], points[textured])
-    uv = np.einsum("nk,nkd->nd", bary, scene.face_uv[ft])
-    for k in np.unique(tex_id[textured]):
-        sel = tex_id[textured] == k
-        img = scene.textures[int(k)]
-        h, w = img.shape[:2]
-        u = np.mod(uv[sel, 0], 1.0)
-        v = np.mod(uv[sel, 1], 1.0)
-        col = np.clip((u * w).astype(int), 0, w - 1)
-        row = np.clip((v * h).astype(int), 0, h - 1)
-        idx = np.flatnonzero(textured)[sel]
-        out[idx] = img[row, col]
+        bary = trimesh.triangles.points_to_barycentric(scene.vertices[scene.faces[ft]], points[idx])
+    tex_uv = np.einsum("nk,nkd->nd", bary, scene.face_uv[ft])
+    flat, offset, width, height = _texture_atlas(scene)
+    k = tex_id[idx]
+    w, h = width[k], height[k]
+    col = np.clip((np.mod(tex_uv[:, 0], 1.0) * w).astype(np.int64), 0, w - 1)
+    row = np.clip((np.mod(tex_uv[:, 1], 1.0) * h).astype(np.int64), 0, h - 1)
+    out[idx] = flat[offset[k] + row * w + col]
     return out
+
+
+def _texture_atlas(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The scene's textures as one (P, 3) uint8 pixel array, with each texture's first pixel
+    (K,), width (K,) and height (K,): one gather colours every textured hit. Cached."""
+    cached = scene.__dict__.get("_texture_atlas")
+    if cached is None:
+        imgs = [np.asarray(t)[..., :3] for t in scene.textures]
+        sizes = np.array([im.shape[0] * im.shape[1] for im in imgs], np.int64)
+        offset = np.r_[0, np.cumsum(sizes)[:-1]].astype(np.int64)
+        flat = np.concatenate([im.reshape(-1, 3) for im in imgs])
+        cached = (flat, offset, np.array([im.shape[1] for im in imgs], np.int64),
+                  np.array([im.shape[0] for im in imgs], np.int64))
+        scene.__dict__["_texture_atlas"] = cached
+    return cached
 
 
 def _background_of(scene: Scene, camera: Camera) -> np.ndarray:
@@ -247,11 +299,12 @@ def _background_of(scene: Scene, camera: Camera) -> np.ndarray:
            np.ascontiguousarray(camera.T_world_cam[:3, :3], float).tobytes())
     bg = cache.get(key)
     if bg is None:
-        if len(cache) >= 24:
-            cache.pop(next(iter(cache)))
         bg = _background(scene, camera.ray_directions())
         bg.setflags(write=False)
-        cache[key] = bg
+        with _lock:  # views render in threads
+            if len(cache) >= 24:
+                cache.pop(next(iter(cache)))
+            cache[key] = bg
     return bg
 
 
@@ -286,12 +339,24 @@ def ground_colour(scene: Scene) -> np.ndarray:
     return cached
 
 
-def six_views(scene: Scene, position, size: int = 512) -> list[View]:
-    """The six axis-aligned 90-degree views from ``position`` (3,), order +X, -X, +Y, -Y, +Z, -Z."""
+def six_views(scene: Scene, position, size: int = 512, engine: str | None = None) -> list[View]:
+    """The six axis-aligned 90-degree views from ``position`` (3,), order +X, -X, +Y, -Y, +Z, -Z
+    (``engine``: a vlmplan.raycast name; None = the default)."""
     p = np.asarray(position, float)
     cams = [Camera.from_direction(p, fwd, up, 90.0, size, size) for fwd, up in zip(VIEW_DIRS, _VIEW_UPS)]
-    # one embree call per view: batching all six makes arrays too big for the caches (measured slower)
-    return [render_many(scene, [c], [n])[0] for c, n in zip(cams, VIEW_NAMES)]
+    # one engine call per view: batching all six makes arrays too big for the caches (measured slower)
+    one = [([c], [n]) for c, n in zip(cams, VIEW_NAMES)]
+    if VIEW_THREADS > 1 and collider(scene, engine).engine.releases_gil:
+        return [v[0] for v in _view_pool().map(lambda a: render_many(scene, *a, engine=engine), one)]
+    return [render_many(scene, *a, engine=engine)[0] for a in one]
+
+
+def _view_pool() -> ThreadPoolExecutor:
+    global _pool
+    with _lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(VIEW_THREADS, thread_name_prefix="vlmplan-render")
+        return _pool
 
 
 def composite(views: Sequence[View], label: bool = True, gap: int = 4) -> np.ndarray:
