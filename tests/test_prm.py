@@ -8,10 +8,13 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
+from conftest import build_toy_scene
+from exact_distance import exact_distance
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.distance import pdist
 
+from vlmplan import raycast
 from vlmplan.errors import DisconnectedRoadmap, RoadmapError
 from vlmplan.geometry import collider, flight_region
 from vlmplan.prm import RoadmapConfig, build_roadmap, default_margin, poisson_sparsify
@@ -61,6 +64,33 @@ def check_graph(rm):
 def test_nodes_and_edges_are_free(toy_scene, toy_roadmap):
     assert toy_roadmap.margin == pytest.approx(default_margin(toy_scene))
     check_free(toy_scene, toy_roadmap)
+
+
+def solid_parts(scene) -> list[trimesh.Trimesh]:
+    return [trimesh.Trimesh(scene.vertices, scene.faces[scene.face_part == p], process=True)
+            for p in np.flatnonzero(scene.part_solid)]
+
+
+@pytest.mark.parametrize("engine", raycast.available_engines())
+def test_margin_holds_by_an_independent_exact_test(engine, monkeypatch):
+    """Nodes keep twice the margin and edge samples (at most margin / 2 apart) the margin, by
+    brute-force float64 point-triangle distances and trimesh's contains, on each ray engine;
+    and the same seed gives the same roadmap."""
+    monkeypatch.setenv(raycast.ENV_VAR, engine)
+    scene = build_toy_scene()
+    rm = build_roadmap(scene, RoadmapConfig(n_samples=150))
+    assert collider(scene).engine.name == engine
+    d_nodes = exact_distance(rm.nodes, scene.vertices, scene.faces)
+    assert d_nodes.min() >= 2 * rm.margin, (d_nodes.min(), rm.margin)
+    pts = dense_edge_samples(rm, 0.5 * rm.margin)
+    d = exact_distance(pts, scene.vertices, scene.faces)
+    assert d.min() >= rm.margin, f"an edge comes {d.min():.4f} m close (margin {rm.margin:.3f} m)"
+    for solid in solid_parts(scene):
+        assert solid.is_watertight and not solid.contains(np.concatenate([rm.nodes, pts])).any()
+    check_graph(rm)
+    again = build_roadmap(build_toy_scene(), RoadmapConfig(n_samples=150))
+    np.testing.assert_array_equal(again.nodes, rm.nodes)
+    np.testing.assert_array_equal(again.edges, rm.edges)
 
 
 def test_connected(toy_roadmap):

@@ -7,6 +7,7 @@ import pytest
 import trimesh
 from conftest import BLUE, GREEN, RED, YELLOW, build_toy_scene, quad, quadrant_texture
 
+from vlmplan import raycast
 from vlmplan.render import VIEW_NAMES, Camera, View, composite, render_view, render_many, six_views
 from vlmplan.scenes import SceneBuilder
 
@@ -287,3 +288,29 @@ def test_long_labels_stay_on_their_dark_box():
         assert len(text) > 5 and len(box) > 100, i
         assert text[:, 1].max() < box[:, 1].max(), i  # no text runs off the box onto the picture
         assert np.all(tile[40:] == 128)  # the rest of the tile is untouched
+
+
+# ---------------------------------------------------------------------------------------------
+# the two ray engines
+
+
+@pytest.mark.skipif(not raycast.engine_available("open3d"),
+                    reason=f"open3d does not import here ({raycast._open3d_failure}); pip install 'vlmplan[open3d]'")
+@pytest.mark.parametrize("medium", ["air", "water"])
+def test_open3d_renders_what_embree_renders(medium):
+    """Six views of the toy scene (textured sign, solids, ground) from three places on each engine:
+    the same face on >= 99.9% of pixels, and there the same depth, object id and colour."""
+    scene = build_toy_scene(medium)
+    n_pix = same = 0
+    for pos in [(0.0, -3.5, 1.2), (4.0, 2.0, 2.5), (-1.5, 1.0, 0.8)]:
+        for a, b in zip(six_views(scene, pos, 48, engine="embree"), six_views(scene, pos, 48, engine="open3d")):
+            assert a.name == b.name and a.rgb.shape == b.rgb.shape
+            eq = a.face_id == b.face_id
+            n_pix += eq.size
+            same += eq.sum()
+            assert np.array_equal(a.object_id[eq], b.object_id[eq])
+            np.testing.assert_allclose(b.depth[eq], a.depth[eq], rtol=1e-5, atol=1e-5)
+            # colours: equal up to a texel boundary hit by the float32 barycentrics
+            diff = np.abs(a.rgb.astype(int) - b.rgb.astype(int)).max(axis=2)
+            assert np.mean(diff[eq] <= 1) >= 0.999
+    assert same / n_pix >= 0.999, same / n_pix

@@ -36,6 +36,7 @@ ENV_VAR = "VLMPLAN_RAYCAST"
 """Environment variable naming the default engine (``auto`` when unset)."""
 _INVALID = np.uint32(0xFFFFFFFF)
 _open3d_failure: str | None = None
+_open3d_missing = False  # not installed at all (no note then)
 _noted = False
 
 
@@ -223,9 +224,11 @@ def _import_open3d():
     global _open3d_failure
     if _open3d_failure is not None:
         return None
+    global _open3d_missing
     try:
         import open3d
     except (ImportError, OSError) as exc:  # OSError: a shared library such as libusb-1.0 is missing
+        _open3d_missing = isinstance(exc, ModuleNotFoundError) and exc.name == "open3d"
         _open3d_failure = f"import open3d failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
         return None
     return open3d
@@ -258,8 +261,7 @@ def resolve_engine(name: str | None = None) -> str:
     if not found:
         raise SceneError("no ray-casting engine is available: pip install embreex (or 'vlmplan[open3d]'); "
                          "trimesh's pure-Python fallback is ~10,000x slower and is not used")
-    if found[0] != AUTO_ORDER[0] and _open3d_failure and "No module named 'open3d'" not in _open3d_failure \
-            and not _noted:
+    if found[0] != AUTO_ORDER[0] and _open3d_failure and not _open3d_missing and not _noted:
         _noted = True
         warnings.warn(f"open3d is installed but unusable ({_open3d_failure}); ray casting falls back to embree",
                       RuntimeWarning, stacklevel=2)
