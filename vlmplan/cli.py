@@ -100,7 +100,8 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--origin", help="lat,lon,alt of the local frame origin (qgc)")
 
     b = sub.add_parser("bench", help="benchmarks, printed as figures and ratios")
-    b.add_argument("what", nargs="?", default="all", help="route, trajopt, render, all, builtins (every built-in "
+    b.add_argument("what", nargs="?", default="all", help="route, trajopt, render, roadmap (the ray "
+                   "engines side by side on city_block), all, builtins (every built-in "
                    "request planned with the oracle and graded per POI) or soak (many small random plans, each "
                    "checked against the mesh, its route and a replan), calls, vlm or plan (docs/experiments.md)")
     b.add_argument("--scene", action="append", default=None, help="builtins, soak: only these scenes (repeatable)")
@@ -395,7 +396,7 @@ def _bench(args) -> int:
     from .experiments import bench
     from .scenes import scene_names
 
-    valid = ("route", "trajopt", "render", "all", "builtins", "soak", "calls", "vlm", "plan")
+    valid = ("route", "trajopt", "render", "roadmap", "all", "builtins", "soak", "calls", "vlm", "plan")
     if args.what not in valid:
         raise VlmplanError(f"unknown benchmark {args.what!r}; valid: {', '.join(valid)}")
     for s in args.scene or ():

@@ -127,30 +127,56 @@ def _world_rays(width: int, height: int, fov_y_deg: float, R_bytes: bytes) -> np
     return out
 
 
-def _rays32(cameras: Sequence[Camera], dirs: np.ndarray) -> np.ndarray:
-    """(n, 3) float32 copy of the cameras' ray directions (cached per orientation for one camera)."""
+def _unit_rays32(cameras: Sequence[Camera], dirs: np.ndarray) -> np.ndarray:
+    """(n, 3) float32 unit ray directions of the cameras (cached per orientation for one camera)."""
     if len(cameras) > 1:
-        return dirs.astype(np.float32)
+        return (dirs / np.linalg.norm(dirs, axis=1, keepdims=True)).astype(np.float32)
     c = cameras[0]
     R = np.ascontiguousarray(c.T_world_cam[:3, :3], float)
-    return _world_rays32(c.width, c.height, float(c.fov_y_deg), R.tobytes())
+    return _world_unit_rays32(c.width, c.height, float(c.fov_y_deg), R.tobytes())
 
 
 @lru_cache(maxsize=32)
-def _world_rays32(width: int, height: int, fov_y_deg: float, R_bytes: bytes) -> np.ndarray:
-    out = _world_rays(width, height, fov_y_deg, R_bytes).astype(np.float32)
+def _world_unit_rays32(width: int, height: int, fov_y_deg: float, R_bytes: bytes) -> np.ndarray:
+    d = _world_rays(width, height, fov_y_deg, R_bytes)
+    out = (d / np.linalg.norm(d, axis=1, keepdims=True)).astype(np.float32)
     out.setflags(write=False)
     return out
 
 
 @lru_cache(maxsize=8)
-def _ray_lengths(width: int, height: int, fov_y_deg: float) -> tuple[np.ndarray, np.ndarray]:
-    """|d| (H*W,) float32 of the camera-frame rays (z = 1; a rotation keeps it) and 1 / |d|."""
-    n = np.linalg.norm(_camera_rays(width, height, fov_y_deg), axis=1).astype(np.float32)
-    inv = (1.0 / n).astype(np.float32)
+def _ray_lengths(width: int, height: int, fov_y_deg: float) -> np.ndarray:
+    """|d| (H*W,) of the camera-frame rays (z = 1; a rotation keeps it)."""
+    n = np.linalg.norm(_camera_rays(width, height, fov_y_deg), axis=1)
     n.setflags(write=False)
-    inv.setflags(write=False)
-    return n, inv
+    return n
+
+
+@dataclass(frozen=True, eq=False)
+class _FaceTable:
+    """Per-face shading inputs, gathered once per pixel."""
+
+    lambert: np.ndarray
+    """(F,) float32: 0.55 + 0.3 |n . light|."""
+    rgb: np.ndarray
+    """(F, 3) float32 face colour."""
+    textured: np.ndarray
+    """(F,) bool: the face has a texture."""
+    object_id: np.ndarray
+    """(F,) int32 object index (-1: none)."""
+
+
+def _face_table(scene: Scene, col) -> _FaceTable:
+    cached = scene.__dict__.get("_face_table")
+    if cached is None:
+        n = col.face_normals_unit
+        tex = scene.face_texture
+        cached = _FaceTable((np.float32(0.55) + np.float32(0.3) * np.abs(n @ _LIGHT32)).astype(np.float32),
+                            scene.face_rgb.astype(np.float32),
+                            (tex >= 0) if tex is not None else np.zeros(scene.n_faces, bool),
+                            np.asarray(scene.face_object, np.int32))
+        scene.__dict__["_face_table"] = cached
+    return cached
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,24 +213,24 @@ def render_many(scene: Scene, cameras: Sequence[Camera], names: Sequence[str] | 
     hit = face >= 0
     # every pixel is shaded as if it hit (misses: face 0, untextured), then misses take the background
     f = np.where(hit, face, 0)
-    lengths = [_ray_lengths(c.width, c.height, float(c.fov_y_deg)) for c in cameras]
-    dnorm = np.concatenate([n for n, _ in lengths]) if len(cameras) > 1 else lengths[0][0]
-    inv_norm = np.concatenate([i for _, i in lengths]) if len(cameras) > 1 else lengths[0][1]
+    table = _face_table(scene, col)
     base = _surface_colour(scene, f, None, uv=(u, v), valid=hit)
-    n = col.face_normals_unit[f]
-    lam = np.abs(n @ _LIGHT32)
-    facing = np.abs(np.einsum("ij,ij->i", n, _rays32(cameras, dirs))) * inv_norm
-    shade = np.float32(0.55) + np.float32(0.3) * lam + np.float32(0.2) * facing
-    col_hit = base * shade[:, None]
+    unit = _unit_rays32(cameras, dirs)
+    # Lambert term per face (cached) + how squarely the ray meets the face
+    shade = table.lambert[f] + np.float32(0.2) * np.abs(np.einsum("ij,ij->i", col.face_normals_unit[f], unit))
+    rgb = base * shade[:, None]
     if scene.medium == "water":  # underwater haze
+        dnorm = np.concatenate([_ray_lengths(c.width, c.height, float(c.fov_y_deg)) for c in cameras])
         with np.errstate(over="ignore", invalid="ignore"):
             k = np.exp(-(t * dnorm) / (0.6 * scene.diagonal)).astype(np.float32)[:, None]
-        col_hit = col_hit * k + np.array([20, 70, 95], np.float32) * (1 - k)
+        rgb = rgb * k + np.array([20, 70, 95], np.float32) * (1 - k)
     background = np.concatenate([_background_of(scene, c) for c in cameras]) if len(cameras) > 1 \
         else _background_of(scene, cameras[0])
-    rgb = np.where(hit[:, None], np.clip(col_hit, 0, 255), background).astype(np.uint8)
-    depth = np.where(hit, t, np.inf)  # dirs have camera-z = 1, so t is z depth
-    obj = np.where(hit, scene.face_object[f], -1).astype(np.int32)
+    np.clip(rgb, 0, 255, out=rgb)
+    np.copyto(rgb, background, where=~hit[:, None])
+    rgb = rgb.astype(np.uint8)
+    depth = t  # inf on a miss; dirs have camera-z = 1, so t is z depth
+    obj = np.where(hit, table.object_id[f], np.int32(-1))
     views, start = [], 0
     for i, c in enumerate(cameras):
         H, W = c.height, c.width
@@ -250,17 +276,20 @@ def _surface_colour(scene: Scene, faces: np.ndarray, points: np.ndarray | None,
     """(n, 3) float32 colour of hits on ``faces`` at ``points`` (n, 3), or at the hits'
     barycentric ``uv`` ((n,) u and (n,) v: the hit is (1-u-v) v0 + u v1 + v v2) when the ray
     engine gave them; ``valid`` (n,) bool: only these are textured (the others are misses)."""
-    out = scene.face_rgb[faces].astype(np.float32)  # (n, 3)
+    table = scene.__dict__.get("_face_table")
+    out = table.rgb[faces] if table is not None else scene.face_rgb[faces].astype(np.float32)  # (n, 3)
     if scene.face_texture is None:
         return out
-    tex_id = scene.face_texture[faces]
-    textured = tex_id >= 0 if valid is None else (tex_id >= 0) & valid
-    if not textured.any():
+    textured = table.textured[faces] if table is not None else scene.face_texture[faces] >= 0
+    if valid is not None:
+        textured &= valid
+    idx = np.flatnonzero(textured)
+    if len(idx) == 0:
         return out
     import trimesh
 
-    idx = np.flatnonzero(textured)
     ft = faces[idx]
+    tex_id = scene.face_texture[ft]
     if uv is not None:
         u, v = uv[0][idx], uv[1][idx]
         bary = np.stack([1.0 - u - v, u, v], 1)
@@ -268,7 +297,7 @@ def _surface_colour(scene: Scene, faces: np.ndarray, points: np.ndarray | None,
         bary = trimesh.triangles.points_to_barycentric(scene.vertices[scene.faces[ft]], points[idx])
     tex_uv = np.einsum("nk,nkd->nd", bary, scene.face_uv[ft])
     flat, offset, width, height = _texture_atlas(scene)
-    k = tex_id[idx]
+    k = tex_id
     w, h = width[k], height[k]
     col = np.clip((np.mod(tex_uv[:, 0], 1.0) * w).astype(np.int64), 0, w - 1)
     row = np.clip((np.mod(tex_uv[:, 1], 1.0) * h).astype(np.int64), 0, h - 1)

@@ -2,44 +2,7 @@
 
 from __future__ import annotations
 
-import time
 
-import numpy as np
-
-
-def bench_render(scene_name: str = "city_block", size: int = 512, repeats: int = 3) -> str:
-    """Six size x size views with colour, depth and ids, against trimesh's own first-hit query
-    (``mesh.ray.intersects_location``) for the same rays, which gives hit points only."""
-    from ..geometry import collider, flight_region
-    from ..render import six_views
-    from ..scenes import load_scene
-
-    scene = load_scene(scene_name)
-    col = collider(scene)
-    region = flight_region(scene)
-    rng = np.random.default_rng(0)
-    pts = rng.uniform(region[0], region[1], size=(64, 3))
-    pts = pts[~col.inside(pts)][:repeats]
-    t = time.perf_counter()
-    six_views(scene, pts[0], 64)  # builds the BVH, warms caches
-    bvh_s = time.perf_counter() - t
-    t = time.perf_counter()
-    views = [six_views(scene, p, size) for p in pts]
-    ours = (time.perf_counter() - t) / len(pts)
-    t = time.perf_counter()
-    for vs in views:
-        for v in vs:
-            d = v.camera.ray_directions()
-            scene.mesh.ray.intersects_location(np.broadcast_to(v.camera.position, d.shape), d, multiple_hits=False)
-    base = (time.perf_counter() - t) / len(pts)
-    rays = 6 * size * size
-    return "\n".join([
-        f"render: {scene_name} ({scene.n_faces:,} triangles), six {size}x{size} views, mean of {len(pts)} positions",
-        f"  BVH build + first view            {bvh_s:8.3f} s (once per scene)",
-        f"  six_views (rgb + depth + ids)     {ours:8.3f} s   {rays / ours / 1e6:6.2f} Mrays/s   (target < 1 s)",
-        f"  trimesh intersects_location       {base:8.3f} s   {rays / base / 1e6:6.2f} Mrays/s   (hit points only)",
-        f"  ratio trimesh / six_views         {base / ours:8.2f}x",
-    ])
 
 
 def bench_route_text() -> str:
@@ -56,9 +19,13 @@ def bench_trajopt_text() -> str:
 
 
 def run(what: str = "all") -> str:
+    from .bench_engines import bench_render, bench_roadmap
+
     parts = []
     if what in ("render", "all"):
         parts.append(bench_render())
+    if what == "roadmap":
+        parts.append(bench_roadmap())
     if what in ("route", "all"):
         parts.append(bench_route_text())
     if what in ("trajopt", "all"):
