@@ -9,18 +9,24 @@ import numpy as np
 import pytest
 import trimesh
 from conftest import build_toy_scene
-from exact_distance import exact_distance
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.distance import pdist
 
 from vlmplan import raycast
+from vlmplan.experiments.mesh_check import mesh_distance, mesh_index
 from vlmplan.errors import DisconnectedRoadmap, RoadmapError
 from vlmplan.geometry import collider, flight_region
 from vlmplan.prm import RoadmapConfig, build_roadmap, default_margin, poisson_sparsify
 from vlmplan.scenes import SceneBuilder
 
 CFG = RoadmapConfig(n_samples=300)
+
+
+def exact_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Exact float64 point-triangle distances by vlmplan.experiments.mesh_check (numpy and a k-d
+    tree: independent of every ray engine and of trimesh's rtree search)."""
+    return mesh_distance(points, mesh_index(vertices, faces, n_big=8))
 
 
 @pytest.fixture(scope="module")

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import build_toy_scene
-from exact_distance import exact_distance
 
 from vlmplan import raycast
+from vlmplan.experiments.mesh_check import mesh_distance, mesh_index
 from vlmplan.errors import SceneError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,6 +22,12 @@ SCENE = build_toy_scene()
 HAS_OPEN3D = raycast.engine_available("open3d")
 needs_open3d = pytest.mark.skipif(not HAS_OPEN3D, reason=f"open3d does not import here ({raycast._open3d_failure}); "
                                                           "pip install 'vlmplan[open3d]'")
+
+
+def exact_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Exact float64 point-triangle distances by vlmplan.experiments.mesh_check (numpy and a k-d
+    tree: independent of every ray engine and of trimesh's rtree search)."""
+    return mesh_distance(points, mesh_index(vertices, faces, n_big=8))
 
 
 def random_rays(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
