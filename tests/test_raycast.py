@@ -166,6 +166,6 @@ def test_empty_queries():
 
 def test_embree_has_no_distance_queries():
     eng = raycast.make_engine("embree", SCENE.vertices, SCENE.faces)
-    assert not eng.supports_distance and not eng.releases_gil
+    assert not eng.supports_distance
     with pytest.raises(SceneError, match="no distance queries"):
         eng.distance(np.zeros((1, 3)))

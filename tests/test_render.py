@@ -290,6 +290,28 @@ def test_long_labels_stay_on_their_dark_box():
         assert np.all(tile[40:] == 128)  # the rest of the tile is untouched
 
 
+def test_colour_is_shaded_on_first_use_and_pickles(toy_scene, monkeypatch):
+    import dataclasses
+    import pickle
+
+    from vlmplan import render
+
+    calls = []
+    real = render._shade_pixels
+    monkeypatch.setattr(render, "_shade_pixels", lambda *a: calls.append(1) or real(*a))
+    cams = [Camera.look_at((0.0, -5.0, 2.0), (0.0, 0.0, 1.0), width=24, height=16),
+            Camera.look_at((5.0, 5.0, 3.0), (-2.0, 1.5, 1.0), width=10, height=30)]
+    views = render_many(toy_scene, cams)
+    assert calls == [] and (views[0].object_id >= 0).any()  # ids and depth without colour
+    rgb = views[1].rgb
+    assert calls == [1] and rgb.shape == (30, 10, 3) and rgb.dtype == np.uint8
+    assert views[0].rgb.shape == (16, 24, 3) and calls == [1]  # one shading for the whole call
+    again = pickle.loads(pickle.dumps(views[1]))
+    assert type(again) is View and np.array_equal(again.rgb, rgb) and np.array_equal(again.face_id, views[1].face_id)
+    swapped = dataclasses.replace(views[1], name="other")
+    assert swapped.name == "other" and np.array_equal(swapped.rgb, rgb)
+
+
 # ---------------------------------------------------------------------------------------------
 # the two ray engines
 

@@ -11,10 +11,11 @@ Free space
 
 Clearance
     With an engine that answers distance queries (Open3D), :meth:`Collider.clearance` is its
-    float32 distance less a rounding tolerance: never above the exact distance, and within twice
-    the tolerance (about 1e-5 of the scene's size) below it, so decisions made on it
-    (points_free, segments_free, the trajectory certificate) are conservative. Without one it is
-    exact (trimesh's closest points, slow: about 1000 points/s).
+    float32 distance less a rounding tolerance (RayEngine.distance_tolerance: 3e-5 of the scene's
+    half extent plus the distance, under 4 mm on city_block): never above the exact distance, at
+    most twice the tolerance below it, so decisions made on it (points_free, segments_free, the
+    trajectory certificate) are conservative. Without one it is exact (trimesh's closest points
+    through an rtree: slow, hundreds to a thousand points/s on big scenes).
 
 The distance field (vlmplan.distance_field) bounds the clearance from below on a voxel grid;
 queries use it first and fall back to the inside test and the clearance only where it is unsure.

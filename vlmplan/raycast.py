@@ -58,8 +58,6 @@ class RayEngine:
     name = ""
     supports_distance = False
     """Whether :meth:`distance` is available (closest-point queries)."""
-    releases_gil = False
-    """Whether queries release the GIL (so that threads casting at once gain)."""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray):
         self.vertices = np.ascontiguousarray(vertices, np.float64)
@@ -165,7 +163,6 @@ class Open3DEngine(RayEngine):
 
     name = "open3d"
     supports_distance = True
-    releases_gil = True
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, threads: int = 0):
         o3d = _import_open3d()

@@ -11,10 +11,8 @@ the picture the VLM is shown.
 
 from __future__ import annotations
 
-import os
 import threading
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -28,11 +26,7 @@ VIEW_DIRS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [
 _VIEW_UPS = np.array([[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 1, 0], [0, 1, 0]], float)
 _LIGHT = np.array([0.35, 0.25, 0.9]) / np.linalg.norm([0.35, 0.25, 0.9])
 _LIGHT32 = _LIGHT.astype(np.float32)
-VIEW_THREADS = min(2, os.cpu_count() or 1)
-"""Threads rendering the six views at once, on engines that release the GIL (Open3D: 1.3-1.6x
-faster six views on 2 cores; embree holds it, so it renders them one after another)."""
-_pool: ThreadPoolExecutor | None = None
-_lock = threading.Lock()
+_lock = threading.Lock()  # the background cache may be filled from several threads
 
 
 @dataclass(frozen=True)
@@ -197,6 +191,31 @@ class View:
     """View label (+X, ... for the six views)."""
 
 
+class _LazyView(View):
+    """A View whose colour is shaded on first use of ``rgb`` (depth and ids are there at once):
+    most views of a plan are only segmented (ids, depth), never looked at. Pickles, copies and
+    ``dataclasses.replace`` give a plain View with the colour filled in."""
+
+    def __init__(self, rgb=None, depth=None, object_id=None, face_id=None, camera=None, name="", *, shade=None):
+        self.__dict__["_shade"] = shade  # () -> (H, W, 3) uint8, or None once rgb is there
+        super().__init__(rgb, depth, object_id, face_id, camera, name)
+
+    @property
+    def rgb(self) -> np.ndarray:
+        d = self.__dict__
+        if d.get("_rgb") is None:
+            d["_rgb"] = d["_shade"]()
+            d["_shade"] = None
+        return d["_rgb"]
+
+    @rgb.setter
+    def rgb(self, value) -> None:  # the dataclass __init__ sets the field through here
+        self.__dict__["_rgb"] = value
+
+    def __reduce__(self):
+        return View, (self.rgb, self.depth, self.object_id, self.face_id, self.camera, self.name)
+
+
 def render_view(scene: Scene, camera: Camera, engine: str | None = None) -> View:
     """Ray-cast one view of ``scene`` (``engine``: a vlmplan.raycast name; None = the default)."""
     return render_many(scene, [camera], engine=engine)[0]
@@ -211,13 +230,38 @@ def render_many(scene: Scene, cameras: Sequence[Camera], names: Sequence[str] | 
                if len(cameras) > 1 else cameras[0].position)
     face, t, (u, v) = col.first_hit(origins, dirs, barycentric=True)
     hit = face >= 0
-    # every pixel is shaded as if it hit (misses: face 0, untextured), then misses take the background
     f = np.where(hit, face, 0)
     table = _face_table(scene, col)
+    obj = np.where(hit, table.object_id[f], np.int32(-1))
+    depth = t  # inf on a miss; dirs have camera-z = 1, so t is z depth
+    memo: list[np.ndarray] = []
+
+    def colour_of(sl: slice, shape: tuple[int, int, int]):
+        def shade() -> np.ndarray:
+            if not memo:  # every camera of this call at once, on the first view asked for
+                memo.append(_shade_pixels(scene, col, cameras, dirs, f, hit, t, u, v))
+            return memo[0][sl].reshape(shape)
+        return shade
+
+    views, start = [], 0
+    for i, c in enumerate(cameras):
+        H, W = c.height, c.width
+        sl = slice(start, start + H * W)
+        start += H * W
+        views.append(_LazyView(None, depth[sl].reshape(H, W), obj[sl].reshape(H, W), face[sl].reshape(H, W), c,
+                               names[i] if names else "", shade=colour_of(sl, (H, W, 3))))
+    return views
+
+
+def _shade_pixels(scene: Scene, col, cameras: Sequence[Camera], dirs: np.ndarray, f: np.ndarray, hit: np.ndarray,
+                  t: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(n, 3) uint8 colour of the pixels: surface colour (face or texture) x (Lambert + facing),
+    underwater haze, the background where nothing is hit. f (n,): hit face, 0 on a miss."""
+    table = _face_table(scene, col)
     base = _surface_colour(scene, f, None, uv=(u, v), valid=hit)
-    unit = _unit_rays32(cameras, dirs)
     # Lambert term per face (cached) + how squarely the ray meets the face
-    shade = table.lambert[f] + np.float32(0.2) * np.abs(np.einsum("ij,ij->i", col.face_normals_unit[f], unit))
+    shade = table.lambert[f] + np.float32(0.2) * np.abs(np.einsum("ij,ij->i", col.face_normals_unit[f],
+                                                                   _unit_rays32(cameras, dirs)))
     rgb = base * shade[:, None]
     if scene.medium == "water":  # underwater haze
         dnorm = np.concatenate([_ray_lengths(c.width, c.height, float(c.fov_y_deg)) for c in cameras])
@@ -228,17 +272,7 @@ def render_many(scene: Scene, cameras: Sequence[Camera], names: Sequence[str] | 
         else _background_of(scene, cameras[0])
     np.clip(rgb, 0, 255, out=rgb)
     np.copyto(rgb, background, where=~hit[:, None])
-    rgb = rgb.astype(np.uint8)
-    depth = t  # inf on a miss; dirs have camera-z = 1, so t is z depth
-    obj = np.where(hit, table.object_id[f], np.int32(-1))
-    views, start = [], 0
-    for i, c in enumerate(cameras):
-        H, W = c.height, c.width
-        sl = slice(start, start + H * W)
-        start += H * W
-        views.append(View(rgb[sl].reshape(H, W, 3), depth[sl].reshape(H, W),
-                          obj[sl].reshape(H, W), face[sl].reshape(H, W), c, names[i] if names else ""))
-    return views
+    return rgb.astype(np.uint8)
 
 
 def top_view(scene: Scene, pixels: int = 800, bounds: np.ndarray | None = None,
@@ -330,7 +364,7 @@ def _background_of(scene: Scene, camera: Camera) -> np.ndarray:
     if bg is None:
         bg = _background(scene, camera.ray_directions())
         bg.setflags(write=False)
-        with _lock:  # views render in threads
+        with _lock:
             if len(cache) >= 24:
                 cache.pop(next(iter(cache)))
             cache[key] = bg
@@ -373,19 +407,9 @@ def six_views(scene: Scene, position, size: int = 512, engine: str | None = None
     (``engine``: a vlmplan.raycast name; None = the default)."""
     p = np.asarray(position, float)
     cams = [Camera.from_direction(p, fwd, up, 90.0, size, size) for fwd, up in zip(VIEW_DIRS, _VIEW_UPS)]
-    # one engine call per view: batching all six makes arrays too big for the caches (measured slower)
-    one = [([c], [n]) for c, n in zip(cams, VIEW_NAMES)]
-    if VIEW_THREADS > 1 and collider(scene, engine).engine.releases_gil:
-        return [v[0] for v in _view_pool().map(lambda a: render_many(scene, *a, engine=engine), one)]
-    return [render_many(scene, *a, engine=engine)[0] for a in one]
-
-
-def _view_pool() -> ThreadPoolExecutor:
-    global _pool
-    with _lock:
-        if _pool is None:
-            _pool = ThreadPoolExecutor(VIEW_THREADS, thread_name_prefix="vlmplan-render")
-        return _pool
+    # one engine call per view: batching all six is slower on both engines (measured: 1.2-1.3x at 256 px).
+    # Open3D casts each view on every core; two views at once in threads gained nothing more on 2 cores.
+    return [render_many(scene, [c], [n], engine)[0] for c, n in zip(cams, VIEW_NAMES)]
 
 
 def composite(views: Sequence[View], label: bool = True, gap: int = 4) -> np.ndarray:

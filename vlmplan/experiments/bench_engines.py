@@ -2,10 +2,9 @@
 on one scene in one process, as figures and ratios to embree.
 
 render: per engine, the BVH build, first hits of the same 10^6 random rays (Mrays/s), and six
-512x512 views (colour with textures, depth, object and face ids) from the same free positions,
-best of ``repeats``; the face ids each engine's views agree on with embree's. Open3D is also timed
-with the views rendered one after another (``VIEW_THREADS = 1``) to show what the two render
-threads bring. roadmap: ``build_roadmap`` and its distance field on each engine, each on a fresh
+512x512 views (colour with textures, depth, object and face ids: the colour is forced) from the
+same free positions, best of ``repeats``; the face ids each engine's views agree on with embree's.
+roadmap: ``build_roadmap`` and its distance field on each engine, each on a fresh
 copy of the scene (nothing cached between them).
 """
 
@@ -37,9 +36,16 @@ def _positions(scene, n: int, seed: int = 0) -> np.ndarray:
     return pts[collider(scene, "embree").points_free(pts, max(2.0, 0.01 * scene.diagonal))][:n]
 
 
+def _coloured(views: list) -> list:
+    """The views with their colour shaded (views shade on first use of ``rgb``)."""
+    for v in views:
+        v.rgb  # noqa: B018
+    return views
+
+
 def render_rows(scene_name: str = "city_block", size: int = 512, n_positions: int = 3, repeats: int = 3,
                 n_rays: int = 1_000_000) -> list[dict]:
-    """One row per engine (and Open3D with one render thread): timings and agreement with embree."""
+    """One row per engine: timings and agreement with embree."""
     from .. import render
     from ..geometry import collider
     from ..raycast import available_engines
@@ -60,23 +66,17 @@ def render_rows(scene_name: str = "city_block", size: int = 512, n_positions: in
         build = time.perf_counter() - t
         ray_s, (faces, _) = _best(lambda: col.first_hit(origins, dirs), repeats)
         render.six_views(scene, pts[0], 64, engine=name)  # warms the caches
-        variants = [(name, render.VIEW_THREADS)] + ([(f"{name}, views one by one", 1)]
-                                                     if col.engine.releases_gil and render.VIEW_THREADS > 1 else [])
-        for label, threads in variants:
-            saved, render.VIEW_THREADS = render.VIEW_THREADS, threads
-            try:
-                view_s, views = _best(lambda: [render.six_views(scene, p, size, engine=name) for p in pts], repeats)
-            finally:
-                render.VIEW_THREADS = saved
-            ids = np.concatenate([v.face_id.ravel() for vs in views for v in vs])
-            if ref_views is None:
-                ref_views, ref_faces = ids, faces
-            rows.append({"engine": label, "triangles": scene.n_faces, "build_s": build,
-                         "rays_mrays_s": n_rays / ray_s / 1e6, "six_views_s": view_s / len(pts),
-                         "views_mrays_s": 6 * size * size * len(pts) / view_s / 1e6,
-                         "ray_agree": float(np.mean(faces == ref_faces)),
-                         "hit_agree": float(np.mean((faces >= 0) == (ref_faces >= 0))),
-                         "view_agree": float(np.mean(ids == ref_views))})
+        view_s, views = _best(lambda: [_coloured(render.six_views(scene, p, size, engine=name)) for p in pts],
+                              repeats)
+        ids = np.concatenate([v.face_id.ravel() for vs in views for v in vs])
+        if ref_views is None:
+            ref_views, ref_faces = ids, faces
+        rows.append({"engine": name, "triangles": scene.n_faces, "build_s": build,
+                     "rays_mrays_s": n_rays / ray_s / 1e6, "six_views_s": view_s / len(pts),
+                     "views_mrays_s": 6 * size * size * len(pts) / view_s / 1e6,
+                     "ray_agree": float(np.mean(faces == ref_faces)),
+                     "hit_agree": float(np.mean((faces >= 0) == (ref_faces >= 0))),
+                     "view_agree": float(np.mean(ids == ref_views))})
     return rows
 
 
