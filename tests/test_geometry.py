@@ -7,6 +7,8 @@ ray engine that imports here (vlmplan.raycast: embree always, open3d with the ex
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 import trimesh
@@ -19,6 +21,7 @@ from scipy.spatial import cKDTree
 from vlmplan import geometry, raycast
 from vlmplan.distance_field import field_grid, inside_cells, mark_triangle_cells
 from vlmplan.errors import SceneError
+from vlmplan.experiments.mesh_check import mesh_distance, mesh_index
 from vlmplan.geometry import Collider, collider, flight_region, sample_surface_covering
 from vlmplan.scenes import SceneBuilder
 
@@ -451,14 +454,36 @@ def _every_centre_inside(col, grid) -> np.ndarray:
     return col.inside(grid.centres(ijk)).reshape(grid.shape)
 
 
+def _grid_of(which: str):
+    scene = SCENE if which == "toy" else OVERLAP
+    grid = field_grid(flight_region(scene), voxel=0.25 if which == "toy" else 0.11)
+    return scene, grid
+
+
+@functools.lru_cache(maxsize=2)
+def _exact_near_surface(which: str) -> np.ndarray:
+    """Exact clearance at the marked centres and their neighbours (vlmplan.experiments.mesh_check: no
+    ray engine involved), 0 elsewhere: lower bounds of the clearance at every centre."""
+    from scipy import ndimage
+
+    scene, grid = _grid_of(which)
+    near = ndimage.binary_dilation(mark_triangle_cells(scene.vertices, scene.faces, grid))
+    out = np.zeros(grid.shape)
+    ijk = np.argwhere(near)
+    out[tuple(ijk.T)] = mesh_distance(grid.centres(ijk), mesh_index(scene.vertices, scene.faces, n_big=8))
+    return out
+
+
 @pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("which", ["toy", "overlap"])
-def test_inside_cells_equal_testing_every_centre(which, engine):
-    scene = SCENE if which == "toy" else OVERLAP
+@pytest.mark.parametrize("with_bounds", [False, True])
+def test_inside_cells_equal_testing_every_centre(which, engine, with_bounds):
+    scene, grid = _grid_of(which)
     col = collider(scene, engine)
-    grid = field_grid(flight_region(scene), voxel=0.25 if which == "toy" else 0.11)
     marked = mark_triangle_cells(scene.vertices, scene.faces, grid)
-    fast = inside_cells(col, grid, marked)
+    # with clearance bounds, marked centres also take their neighbours' answers (less 1 mm: bounds)
+    lower = np.maximum(_exact_near_surface(which) - 1e-3, 0) if with_bounds else None
+    fast = inside_cells(col, grid, marked, lower)
     slow = _every_centre_inside(col, grid)
     on_face = (exact_clearance(grid.centres(np.argwhere(fast != slow))) < 1e-6) if (fast != slow).any() else []
     assert np.all(on_face), np.argwhere(fast != slow)[:5]

@@ -24,7 +24,9 @@ from vlmplan.vlm.oracle import OracleJudge
 def setup():
     scene = build_yard()
     task = Task((POI("van", "in_front"), POI("crate", "over")), (POI("tower", "around"),))
-    roadmap = build_roadmap(scene, RoadmapConfig(n_samples=300, spacing_frac=0.09))
+    # seed 1: a node over the crate (seed 0 had one only while the field ignored the ground below
+    # its grid and let nodes 1.0 m above it pass for twice the 0.58 m margin)
+    roadmap = build_roadmap(scene, RoadmapConfig(n_samples=300, spacing_frac=0.09, seed=1))
     perception = perceive_roadmap(scene, roadmap, task, OracleJudge(), PerceiveConfig(render_size=64), progress=False)
     return scene, task, roadmap, perception
 

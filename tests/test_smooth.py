@@ -27,7 +27,9 @@ PCFG = PerceiveConfig(render_size=64)
 def setup():
     scene = build_yard()
     task = Task((POI("crate", "over"), POI("tower", "around")), (POI("van", "in_front"),))
-    roadmap = build_roadmap(scene, RoadmapConfig(n_samples=300, spacing_frac=0.09))
+    # seed 1: a node over the crate (seed 0 had one only while the field ignored the ground below
+    # its grid and let nodes 1.0 m above it pass for twice the 0.58 m margin)
+    roadmap = build_roadmap(scene, RoadmapConfig(n_samples=300, spacing_frac=0.09, seed=1))
     judge = OracleJudge()
     perception = perceive_roadmap(scene, roadmap, task, judge, PCFG, progress=False)
     rt = build_route(scene, roadmap, perception, method="dp")

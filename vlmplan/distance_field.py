@@ -24,9 +24,11 @@ Covering samples (engines without: ``embree``)
 
 Inside tests (both): a segment between two 6-adjacent unmarked centres lies in their two cubes,
 which meet no triangle, so it crosses no face: inside-ness is constant on each 6-connected
-component of unmarked cells. Only marked centres in a solid's box are tested one by one; a
-component with a cell outside every solid's box is outside; any other component is decided by
-up to five members (all of them when those disagree).
+component of unmarked cells. A component with a cell outside every solid's box is outside; any
+other component is decided by up to five members (all of them when those disagree). A marked
+centre c in a solid's box takes the answer of a decided 6-neighbour u when the clearance bounds
+(exact band) give lower(c) + lower(u) > h: the segment c-u then stays clear of every face. Only
+the marked centres left are tested one by one.
 """
 
 from __future__ import annotations
@@ -139,20 +141,27 @@ def build_distance_field(col, region: np.ndarray, voxel: float | None = None, ma
     """
     grid = field_grid(region, voxel, max_voxels)
     marked = mark_triangle_cells(col.scene.vertices, col.scene.faces, grid)
-    inside = inside_cells(col, grid, marked)
-    if col.has_distance:
-        return _exact_band_field(col, grid, marked, inside, band_voxels)
-    return _covering_field(col, grid, marked, inside)
-
-
-def _exact_band_field(col, grid: Grid, marked: np.ndarray, inside: np.ndarray, band_voxels: int) -> DistanceField:
-    h = grid.voxel
+    if not col.has_distance:
+        return _covering_field(col, grid, marked, inside_cells(col, grid, marked))
     if not marked.any():
-        return DistanceField(grid.origin, h, np.full(grid.shape, np.inf, np.float32), 0.0)
+        return DistanceField(grid.origin, grid.voxel, np.full(grid.shape, np.inf, np.float32), 0.0)
+    base = clearance_lower_bounds(col, grid, marked, band_voxels)
+    return _exact_band_field(grid, base, inside_cells(col, grid, marked, base))
+
+
+def clearance_lower_bounds(col, grid: Grid, marked: np.ndarray, band_voxels: int) -> np.ndarray:
+    """(nx, ny, nz) float64 metres: a lower bound of the clearance at every centre, the collider's
+    (exact less its tolerance) within ``band_voxels`` voxels of a marked cell, the EDT bound beyond."""
+    h = grid.voxel
     edt = ndimage.distance_transform_edt(~marked)
     base = edt * h - np.sqrt(3) / 2 * h  # lower bound: the nearest surface point is in a marked cube
     band = np.argwhere(edt <= band_voxels)
     base[tuple(band.T)] = col.clearance(grid.centres(band))
+    return base
+
+
+def _exact_band_field(grid: Grid, base: np.ndarray, inside: np.ndarray) -> DistanceField:
+    h = grid.voxel
     values = np.where(inside, -base, base).astype(np.float32)
     # float32 rounding must not raise a value above its (float64) lower bound
     up = values.astype(np.float64) > np.where(inside, -base, base)
@@ -248,25 +257,67 @@ def _in_solid_boxes(col, grid: Grid) -> np.ndarray:
     return out
 
 
-def inside_cells(col, grid: Grid, marked: np.ndarray) -> np.ndarray:
-    """(nx, ny, nz) bool: voxel centres inside a solid part (see the module docstring)."""
+def inside_cells(col, grid: Grid, marked: np.ndarray, lower: np.ndarray | None = None) -> np.ndarray:
+    """(nx, ny, nz) bool: voxel centres inside a solid part (see the module docstring).
+
+    ``lower`` (nx, ny, nz): lower bounds of the clearance at the centres, if known; a marked centre
+    c then takes the answer of a 6-neighbour u already decided when lower(c) + lower(u) > h (every
+    point of the segment c-u keeps clearance > 0, so the segment crosses no face).
+    """
     out = np.zeros(grid.shape, bool)
     if not col.has_solids:
         return out
     inbox = _in_solid_boxes(col, grid)
-    near = np.argwhere(marked & inbox)
+    _unmarked_components(col, grid, marked, inbox, out)
+    near = np.flatnonzero((marked & inbox).reshape(-1))
+    if lower is not None and len(near):
+        near = _inherit(out, ~marked | ~inbox, lower, grid.voxel, near)
     if len(near):
-        out[tuple(near.T)] = col.inside(grid.centres(near))
+        ijk = np.column_stack(np.unravel_index(near, grid.shape))
+        out.reshape(-1)[near] = col.inside(grid.centres(ijk))
+    return out
+
+
+def _inherit(out: np.ndarray, known: np.ndarray, lower: np.ndarray, h: float, cells: np.ndarray,
+             rounds: int = 6) -> np.ndarray:
+    """Decide the flat ``cells`` from decided 6-neighbours (see inside_cells); returns those left."""
+    shape = out.shape
+    status, known, low = out.reshape(-1), known.reshape(-1).copy(), lower.reshape(-1)
+    strides = (shape[1] * shape[2], shape[2], 1)
+    for _ in range(rounds):
+        ijk = np.unravel_index(cells, shape)
+        got = np.zeros(len(cells), bool)
+        val = np.zeros(len(cells), bool)
+        clash = np.zeros(len(cells), bool)
+        for axis in range(3):
+            for step in (-1, 1):
+                inside_grid = (ijk[axis] + step >= 0) & (ijk[axis] + step < shape[axis])
+                nb = np.where(inside_grid, cells + step * strides[axis], cells)
+                use = inside_grid & known[nb] & (low[cells] + low[nb] > h * (1 + 1e-9))
+                clash |= use & got & (status[nb] != val)
+                val = np.where(use & ~got, status[nb], val)
+                got |= use
+        done = got & ~clash
+        if not done.any():
+            break
+        status[cells[done]] = val[done]
+        known[cells[done]] = True
+        cells = cells[~done]
+    return cells
+
+
+def _unmarked_components(col, grid: Grid, marked: np.ndarray, inbox: np.ndarray, out: np.ndarray) -> None:
+    """Set ``out`` on every unmarked centre: its 6-connected component's answer."""
     labels, n = ndimage.label(~marked)
     if n == 0:
-        return out
+        return
     # components with a centre outside every solid's box are outside; test the others
     touches_outside = np.zeros(n + 1, bool)
     touches_outside[np.unique(labels[~inbox & ~marked])] = True
     cand = np.flatnonzero(~touches_outside)
     cand = cand[cand > 0]
     if len(cand) == 0:
-        return out
+        return
     flat = labels.reshape(-1)
     out_flat = out.reshape(-1)  # a view: out is contiguous
     members = np.flatnonzero(np.isin(flat, cand))
@@ -284,7 +335,6 @@ def inside_cells(col, grid: Grid, marked: np.ndarray) -> np.ndarray:
     for g in np.flatnonzero((votes > 0) & ~all_in):  # members disagree: test every cell of that component
         cells = members[starts[g]:starts[g] + sizes[g]]
         out_flat[cells] = col.inside(grid.centres(np.column_stack(np.unravel_index(cells, grid.shape))))
-    return out
 
 
 def sample_surface_covering(vertices: np.ndarray, faces: np.ndarray, spacing: float,
