@@ -111,8 +111,10 @@ def test_tiny_groundedsam_runs_the_real_path(tmp_path):
                               refine_rounds=0, smooth=dataclasses.replace(CONFIG.smooth, smooth=False))
     task = vp.Task((), (vp.POI("crate", "over"),))
     with OracleServer(YARD) as server, server.watching():
+        # seed 1: a roadmap node over the crate (seed 0 had one only while the distance field ignored
+        # the ground below its grid, letting nodes 1.0 m above it pass for twice the 0.58 m margin)
         plan = vp.plan(scan, task=task, vlm="openai:oracle-stand-in", base_url=server.base_url, api_key="k",
-                       segmenter=seg, config=cfg, cache=False, progress=False)
+                       segmenter=seg, config=cfg, cache=False, progress=False, seed=1)
     assert plan.segmenter == "groundedsam"
     assert plan.trajopt.certified and len(plan.targets) == 1
     data = vp.load_plan(plan.save(tmp_path / "out", html=False, figures=False))

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 from conftest import build_toy_scene
+from plan_scene import build_yard
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.distance import pdist
@@ -78,12 +79,16 @@ def solid_parts(scene) -> list[trimesh.Trimesh]:
 
 
 @pytest.mark.parametrize("engine", raycast.available_engines())
-def test_margin_holds_by_an_independent_exact_test(engine, monkeypatch):
+@pytest.mark.parametrize("which", ["toy", "yard"])
+def test_margin_holds_by_an_independent_exact_test(engine, which, monkeypatch):
     """Nodes keep twice the margin and edge samples (at most margin / 2 apart) the margin, by
-    brute-force float64 point-triangle distances and trimesh's contains, on each ray engine;
-    and the same seed gives the same roadmap."""
+    exact float64 point-triangle distances and trimesh's contains, on each ray engine; and the
+    same seed gives the same roadmap. The yard's ground lies below the distance field's grid
+    (its flight region starts 1 m up): the field once ignored it and let nodes 1.0 m above it
+    pass for twice its 0.58 m margin."""
     monkeypatch.setenv(raycast.ENV_VAR, engine)
-    scene = build_toy_scene()
+    make = build_toy_scene if which == "toy" else build_yard
+    scene = make()
     rm = build_roadmap(scene, RoadmapConfig(n_samples=150))
     assert collider(scene).engine.name == engine
     d_nodes = exact_distance(rm.nodes, scene.vertices, scene.faces)
@@ -94,7 +99,7 @@ def test_margin_holds_by_an_independent_exact_test(engine, monkeypatch):
     for solid in solid_parts(scene):
         assert solid.is_watertight and not solid.contains(np.concatenate([rm.nodes, pts])).any()
     check_graph(rm)
-    again = build_roadmap(build_toy_scene(), RoadmapConfig(n_samples=150))
+    again = build_roadmap(make(), RoadmapConfig(n_samples=150))
     np.testing.assert_array_equal(again.nodes, rm.nodes)
     np.testing.assert_array_equal(again.edges, rm.edges)
 
