@@ -116,6 +116,8 @@ def final_check(collider, traj: Trajectory, margin: float, spacing: float | None
     Samples at most ``spacing`` metres apart along the path (default: half a voxel, at most
     margin / 2). The minimum is exact over the samples: they are visited in increasing order of
     the field's lower bound, with exact distances, until the bound exceeds the best exact value.
+    ("Exact" is the collider's clearance: on a ray engine with distance queries, Open3D, a lower
+    bound within twice its float32 tolerance of the exact distance, so the check stays sound.)
     """
     f = collider.field
     if spacing is None:
