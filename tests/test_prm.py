@@ -8,16 +8,26 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
+from conftest import build_toy_scene
+from plan_scene import build_yard
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.distance import pdist
 
+from vlmplan import raycast
+from vlmplan.experiments.mesh_check import mesh_distance, mesh_index
 from vlmplan.errors import DisconnectedRoadmap, RoadmapError
 from vlmplan.geometry import collider, flight_region
 from vlmplan.prm import RoadmapConfig, build_roadmap, default_margin, poisson_sparsify
 from vlmplan.scenes import SceneBuilder
 
 CFG = RoadmapConfig(n_samples=300)
+
+
+def exact_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Exact float64 point-triangle distances by vlmplan.experiments.mesh_check (numpy and a k-d
+    tree: independent of every ray engine and of trimesh's rtree search)."""
+    return mesh_distance(points, mesh_index(vertices, faces, n_big=8))
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +71,37 @@ def check_graph(rm):
 def test_nodes_and_edges_are_free(toy_scene, toy_roadmap):
     assert toy_roadmap.margin == pytest.approx(default_margin(toy_scene))
     check_free(toy_scene, toy_roadmap)
+
+
+def solid_parts(scene) -> list[trimesh.Trimesh]:
+    return [trimesh.Trimesh(scene.vertices, scene.faces[scene.face_part == p], process=True)
+            for p in np.flatnonzero(scene.part_solid)]
+
+
+@pytest.mark.parametrize("engine", raycast.available_engines())
+@pytest.mark.parametrize("which", ["toy", "yard"])
+def test_margin_holds_by_an_independent_exact_test(engine, which, monkeypatch):
+    """Nodes keep twice the margin and edge samples (at most margin / 2 apart) the margin, by
+    exact float64 point-triangle distances and trimesh's contains, on each ray engine; and the
+    same seed gives the same roadmap. The yard's ground lies below the distance field's grid
+    (its flight region starts 1 m up): the field once ignored it and let nodes 1.0 m above it
+    pass for twice its 0.58 m margin."""
+    monkeypatch.setenv(raycast.ENV_VAR, engine)
+    make = build_toy_scene if which == "toy" else build_yard
+    scene = make()
+    rm = build_roadmap(scene, RoadmapConfig(n_samples=150))
+    assert collider(scene).engine.name == engine
+    d_nodes = exact_distance(rm.nodes, scene.vertices, scene.faces)
+    assert d_nodes.min() >= 2 * rm.margin, (d_nodes.min(), rm.margin)
+    pts = dense_edge_samples(rm, 0.5 * rm.margin)
+    d = exact_distance(pts, scene.vertices, scene.faces)
+    assert d.min() >= rm.margin, f"an edge comes {d.min():.4f} m close (margin {rm.margin:.3f} m)"
+    for solid in solid_parts(scene):
+        assert solid.is_watertight and not solid.contains(np.concatenate([rm.nodes, pts])).any()
+    check_graph(rm)
+    again = build_roadmap(make(), RoadmapConfig(n_samples=150))
+    np.testing.assert_array_equal(again.nodes, rm.nodes)
+    np.testing.assert_array_equal(again.edges, rm.edges)
 
 
 def test_connected(toy_roadmap):

@@ -7,6 +7,7 @@ import pytest
 import trimesh
 from conftest import BLUE, GREEN, RED, YELLOW, build_toy_scene, quad, quadrant_texture
 
+from vlmplan import raycast
 from vlmplan.render import VIEW_NAMES, Camera, View, composite, render_view, render_many, six_views
 from vlmplan.scenes import SceneBuilder
 
@@ -287,3 +288,51 @@ def test_long_labels_stay_on_their_dark_box():
         assert len(text) > 5 and len(box) > 100, i
         assert text[:, 1].max() < box[:, 1].max(), i  # no text runs off the box onto the picture
         assert np.all(tile[40:] == 128)  # the rest of the tile is untouched
+
+
+def test_colour_is_shaded_on_first_use_and_pickles(toy_scene, monkeypatch):
+    import dataclasses
+    import pickle
+
+    from vlmplan import render
+
+    calls = []
+    real = render._shade_pixels
+    monkeypatch.setattr(render, "_shade_pixels", lambda *a: calls.append(1) or real(*a))
+    cams = [Camera.look_at((0.0, -5.0, 2.0), (0.0, 0.0, 1.0), width=24, height=16),
+            Camera.look_at((5.0, 5.0, 3.0), (-2.0, 1.5, 1.0), width=10, height=30)]
+    views = render_many(toy_scene, cams)
+    assert calls == [] and (views[0].object_id >= 0).any()  # ids and depth without colour
+    rgb = views[1].rgb
+    assert calls == [1] and rgb.shape == (30, 10, 3) and rgb.dtype == np.uint8
+    assert views[0].rgb.shape == (16, 24, 3) and calls == [1]  # one shading for the whole call
+    again = pickle.loads(pickle.dumps(views[1]))
+    assert type(again) is View and np.array_equal(again.rgb, rgb) and np.array_equal(again.face_id, views[1].face_id)
+    swapped = dataclasses.replace(views[1], name="other")
+    assert swapped.name == "other" and np.array_equal(swapped.rgb, rgb)
+
+
+# ---------------------------------------------------------------------------------------------
+# the two ray engines
+
+
+@pytest.mark.skipif(not raycast.engine_available("open3d"),
+                    reason=f"open3d does not import here ({raycast._open3d_failure}); pip install 'vlmplan[open3d]'")
+@pytest.mark.parametrize("medium", ["air", "water"])
+def test_open3d_renders_what_embree_renders(medium):
+    """Six views of the toy scene (textured sign, solids, ground) from three places on each engine:
+    the same face on >= 99.9% of pixels, and there the same depth, object id and colour."""
+    scene = build_toy_scene(medium)
+    n_pix = same = 0
+    for pos in [(0.0, -3.5, 1.2), (4.0, 2.0, 2.5), (-1.5, 1.0, 0.8)]:
+        for a, b in zip(six_views(scene, pos, 48, engine="embree"), six_views(scene, pos, 48, engine="open3d")):
+            assert a.name == b.name and a.rgb.shape == b.rgb.shape
+            eq = a.face_id == b.face_id
+            n_pix += eq.size
+            same += eq.sum()
+            assert np.array_equal(a.object_id[eq], b.object_id[eq])
+            np.testing.assert_allclose(b.depth[eq], a.depth[eq], rtol=1e-5, atol=1e-5)
+            # colours: equal up to a texel boundary hit by the float32 barycentrics
+            diff = np.abs(a.rgb.astype(int) - b.rgb.astype(int)).max(axis=2)
+            assert np.mean(diff[eq] <= 1) >= 0.999
+    assert same / n_pix >= 0.999, same / n_pix
