@@ -10,9 +10,8 @@ import os
 import sys
 from pathlib import Path
 
-import httpx  # noqa: F401  (preloaded for the children)
 import numpy as np  # noqa: F401
-import openai  # noqa: F401
+import openai  # noqa: F401  (and with it the HTTP client it uses: httpx, or httpx2 in openai 3)
 import trimesh  # noqa: F401
 
 import vlmplan.cli  # noqa: F401
