@@ -110,6 +110,19 @@ def test_geometry_and_render_do_not_import_open3d_until_an_engine_is_made():
     assert out.stdout.split() == ["False", "False"]
 
 
+@needs_open3d
+def test_open3d_is_imported_without_its_web_visualiser_unless_asked():
+    """Inside Jupyter a bare 'import open3d' starts a WebRTC visualiser and prints a banner into the
+    notebook; the engine never needs it, so it is switched off, but a user's own setting stands."""
+    code = ("import os, vlmplan.raycast as r\n"
+            "r._import_open3d(); print(os.environ.get('OPEN3D_DISABLE_WEB_VISUALIZER'))\n")
+    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+    run = lambda e: subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,  # noqa: E731
+                                   check=True, cwd=ROOT, env=e).stdout.split()[-1]
+    assert run(env) == "true"
+    assert run({**env, "OPEN3D_DISABLE_WEB_VISUALIZER": "false"}) == "false"
+
+
 # ---------------------------------------------------------------------------------------------
 # Open3D against embree and exact distances
 

@@ -222,6 +222,9 @@ def _import_open3d():
     if _open3d_failure is not None:
         return None
     global _open3d_missing
+    # Open3D starts its WebRTC visualiser when imported inside Jupyter (a banner in the notebook's
+    # output and most of a second); only its ray casting is used here. A user's setting wins.
+    os.environ.setdefault("OPEN3D_DISABLE_WEB_VISUALIZER", "true")
     try:
         import open3d
     except (ImportError, OSError) as exc:  # OSError: a shared library such as libusb-1.0 is missing
