@@ -190,11 +190,10 @@ def test_camera_targets_come_from_masks_with_a_warning_otherwise():
     assert len(warnings) == 1 and "door" in warnings[0] and "-Z" in warnings[0]
 
 
-def test_camera_targets_aim_at_the_box_centre_only_where_the_box_fits_the_view():
-    """From outside, with the located box inside the field of view, the camera aims at the box
-    centre; inside the box (an 'inside' visit: a stadium seen from its field) or where the object
-    is larger than the view (a river below), the centre is no sight line and the judged view's
-    mask mean wins."""
+def test_camera_targets_aim_at_the_box_centre_from_outside_its_bounding_sphere():
+    """Outside the located box's bounding sphere the camera aims at the box centre; within it
+    (inside the box: a stadium seen from its field; or over a wide object: a river below) the
+    centre is no sight line and the judged view's mask mean wins."""
     from types import SimpleNamespace
 
     from vlmplan.orient import camera_targets
@@ -205,13 +204,12 @@ def test_camera_targets_aim_at_the_box_centre_only_where_the_box_fits_the_view()
     stands = np.array([45.0, 0.0, 8.0])  # where the judged view's mask points lie
     visits = [SimpleNamespace(poi_index=0, poi="stadium", target=stands, view=0)]
 
-    def aim(position, fov_deg=50.0):
-        got, warnings = camera_targets(np.array([position], float), ((0,),), {}, visits, VIEW_DIRS, located=[box],
-                                       fov_deg=fov_deg)
+    def aim(position):
+        got, warnings = camera_targets(np.array([position], float), ((0,),), {}, visits, VIEW_DIRS, located=[box])
         assert warnings == []
         return got[0]
 
-    np.testing.assert_allclose(aim([10.0, 0.0, 5.0]), stands)       # inside
-    np.testing.assert_allclose(aim([0.0, 0.0, 60.0]), stands)       # 50 m from the centre: 100 degrees wide
-    np.testing.assert_allclose(aim([0.0, -200.0, 10.0]), box.center)  # 200 m: 34 degrees, fits 50
-    np.testing.assert_allclose(aim([0.0, -100.0, 10.0], fov_deg=100.0), box.center)  # a wide lens frames it
+    np.testing.assert_allclose(aim([10.0, 0.0, 5.0]), stands)        # inside the box
+    np.testing.assert_allclose(aim([0.0, 0.0, 60.0]), stands)        # 50 m from the centre: within the sphere
+    np.testing.assert_allclose(aim([0.0, -70.0, 10.0]), box.center)  # 70 m: outside (wider than a 50 deg view)
+    np.testing.assert_allclose(aim([0.0, -200.0, 10.0]), box.center)

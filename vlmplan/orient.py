@@ -338,26 +338,23 @@ def yaw_rate_scale(trajectory: Trajectory, schedule: CameraSchedule, yaw_rate_ma
     return max(1.0, 1.02 * peak / yaw_rate_max_deg_s)
 
 
-def _fits(point: np.ndarray, box, fov_deg: float) -> bool:
-    """Whether ``box``'s bounding sphere fits in a view of ``fov_deg`` aimed at its centre from
-    ``point`` (3,): false inside the box and for an object larger than the view."""
-    d = float(np.linalg.norm(box.center - point))
-    return d > 1e-9 and box.radius / d < np.sin(np.radians(fov_deg) / 2.0)
+def _outside(point: np.ndarray, box) -> bool:
+    """Whether ``point`` (3,) lies outside ``box``'s bounding sphere, so that its centre is a sight
+    line to the object (inside the sphere the object surrounds or spreads below the camera)."""
+    return float(np.linalg.norm(box.center - point)) > box.radius
 
 
 def camera_targets(positions: np.ndarray, pois: tuple[tuple[int, ...], ...], poi_targets: dict,
-                   visits, view_dirs: np.ndarray, located=None,
-                   fov_deg: float = 50.0) -> tuple[dict[int, np.ndarray], list[str]]:
+                   visits, view_dirs: np.ndarray, located=None) -> tuple[dict[int, np.ndarray], list[str]]:
     """The point the camera looks at for each POI, and a warning per POI without one.
 
     A POI's target is the centre of its **located box** (the robust 3-D box of its mask points over
     every view that showed it, vlmplan.locate: the object's mass centre as the segmenter saw it),
     else the 3-D mean of its candidate's mask (re-confirmed by smoothing where its waypoint
-    moved: ``poi_targets``). The mask mean wins too where the located box does not fit in a view
-    of ``fov_deg`` (the camera's vertical field of view) from the waypoint: inside the box (the
-    centre is then no sight line: a stadium seen from its field) or an object larger than the
-    view (a river below: its far centre would tilt the view off it; the judged view's mask is
-    where it is seen). Never an annotated box. A POI whose segmenter gave no 3-D point is
+    moved: ``poi_targets``). The mask mean wins too where the waypoint lies within the located
+    box's bounding sphere: inside the box (a stadium seen from its field) or over a wide flat
+    object (a river below: its far centre would tilt the view off it), the centre is no sight
+    line and the judged view's mask is where the object is seen. Never an annotated box. A POI whose segmenter gave no 3-D point is
     aimed along the axis of the view the judge and segmenter picked (``view_dirs[candidate.view]``,
     10 m out), with a warning.
     """
@@ -371,7 +368,7 @@ def camera_targets(positions: np.ndarray, pois: tuple[tuple[int, ...], ...], poi
         mask = poi_targets.get(i, c.target)
         if mask is None:
             mask = c.target
-        if box is not None and (mask is None or _fits(here, box, fov_deg)) and \
+        if box is not None and (mask is None or _outside(here, box)) and \
                 np.linalg.norm(box.center - here) > 1e-3 * max(box.radius, 1e-3):
             t = box.center
         if t is None:

@@ -134,7 +134,7 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
     yaw_max = get_vehicle(tcfg.vehicle).yaw_rate_max
     with _timed(timings, "trajopt"):
         targets, missing = camera_targets(sm.positions, sm.pois, sm.poi_targets, rt.visits, VIEW_DIRS,
-                                          perception.located, config.keyframe_fov_deg)
+                                          perception.located)
         warnings += missing
         dwell = dwell_times(sm.positions, sm.pois, targets, yaw_max, config.camera)
         tres = optimize_with_dwells(collider(scene), sm.positions, sm.is_poi, dwell, tcfg)
