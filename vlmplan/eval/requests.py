@@ -9,7 +9,7 @@ intended task comes with it, so extraction can be graded (:mod:`vlmplan.eval.ext
 ``inside`` is left out: most annotated objects are solid, and a request no vehicle can fly is a
 failed run, not a measurement. For the same reason a relation is offered for an object only
 where it can be flown: some of ``FEASIBLE_SAMPLES`` viewpoints drawn where it holds
-(vlmplan.relations.sample_region) lie in the flight region with the roadmap's default clearance
+(vlmplan.locate.free_region_points) lie in the flight region with the roadmap's default clearance
 (over a door set in a wall there is no such point: the region above it is a few centimetres wide).
 """
 
@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import collider, flight_region
+from ..locate import free_region_points
 from ..prm import default_margin
-from ..relations import Box, sample_region
+from ..relations import Box
 from ..task import POI, Task
 
 FEASIBLE_SAMPLES = 128
@@ -65,15 +65,9 @@ def flyable_relations(scene, obj, seed: int = 0) -> list[str]:
     """The relations of ``obj`` a request may ask for: over, around and arbitrary, in front where
     a front is annotated, each only if a viewpoint where it holds is free (module docstring)."""
     rels = ["over", "around", "arbitrary"] + (["in_front"] if obj.front is not None else [])
-    col, margin, region = collider(scene), default_margin(scene), flight_region(scene)
     rng = np.random.default_rng([seed, obj.index])
-    out = []
-    for rel in rels:
-        pts = sample_region(Box.of(obj), rel, FEASIBLE_SAMPLES, rng)
-        pts = pts[np.all((pts >= region[0]) & (pts <= region[1]), axis=1)]
-        if len(pts) and col.points_free(pts, margin).any():
-            out.append(rel)
-    return out
+    margin = default_margin(scene)
+    return [rel for rel in rels if len(free_region_points(scene, Box.of(obj), rel, FEASIBLE_SAMPLES, margin, rng))]
 
 
 def generate_requests(scene, n: int, seed: int = 0, max_pois: int = 3) -> list[GeneratedRequest]:
