@@ -147,10 +147,10 @@ class _Book:
             return []
         where = {j: w for w, serves in enumerate(route.pois) for j in serves}
         pos = route.positions
-        want: list[tuple[float, int]] = []
+        want: list[tuple[float, float, int]] = []  # (-chance, detour, node)
         for c in route.visits:
             j = c.poi_index
-            if c.node in self.verified[j] or not self.judged_no[j] or self.fronts[j] is None:
+            if c.node in self.verified[j] or not self.judged_no[j] or self.task.pois[j].relation != "in_front":
                 continue
             w = where[j]
             prev, nxt = pos[max(w - 1, 0)], pos[min(w + 1, len(pos) - 1)]

@@ -34,6 +34,8 @@ class VLM(ABC):
     """How many judge calls may run at once."""
     needs_scene: bool = False
     """Ground-truth judges need the scene; real models never see it."""
+    _in_round: bool = False
+    """True while judge_many runs: its judge() calls belong to the round it counted."""
 
     def __init__(self):
         self.usage = Usage()
@@ -72,7 +74,7 @@ class VLM(ABC):
     def _count_round(self) -> None:
         """A direct judge() or extract() call of a backend without the prompted call loop is a
         round of its own (inside judge_many the round is already counted)."""
-        if not getattr(self, "_in_round", False):
+        if not self._in_round:
             self.usage.add(rounds=1)
 
     def describe(self) -> dict:
