@@ -234,7 +234,8 @@ def test_views_image_accepts_a_ready_composite():
 # ---- transcripts written before the vlm/ layout change ----------------------------------------------
 
 #: Recorded with the code at 3713a79 (before the shared call loop): a backend "fake:golden" judging
-#: two ready composites (batched) and one per POI, then one extraction.
+#: two ready composites (batched) and one per POI, then one extraction. Its keys hash texts and
+#: integer-made uint8 images only, so they are the same on every machine by construction.
 OLD_TRANSCRIPT = r"""
 {"transcript": 1, "backend": "fake:golden", "image_size": 512}
 {"key": "ead54104ed9ca3cf246d2ae28fecc33cac316dbc4b24822c612c456f51a91163", "kind": "judge", "reply": "{\"pois\": [{\"name\": \"boat\", \"visible\": false, \"relation_ok\": false, \"best_view\": \"-Z\", \"reason\": \"byte 180\"}, {\"name\": \"buoy\", \"visible\": false, \"relation_ok\": false, \"best_view\": \"-Z\", \"reason\": \"byte 124\"}]}"}
@@ -264,3 +265,35 @@ def test_a_transcript_recorded_before_the_refactor_replays(tmp_path):
     pois = (POI("boat", "over"), POI("buoy", "around"))
     with pytest.raises(ReplayMiss, match="judge"):
         replay.judge_many([JudgeQuery(_golden_image(0), pois, "fly over the boat")])
+
+
+# ---- keys across machines: what was asked, checked against the recorded image ------------------
+
+def test_a_cache_hit_is_checked_against_the_recorded_image(tmp_path):
+    """Same key (same question), another picture (the scene changed since): a stale miss, asked
+    again; the same picture with a few last-bit flips: a hit."""
+    from vlmplan.vlm.types import Prompt
+
+    rng = np.random.default_rng(0)
+    img = np.repeat(np.repeat(rng.integers(0, 255, (16, 24, 3), dtype=np.uint8), 16, 0), 16, 1)
+    asked = ("scene abc at_mm [0, 0, 1000]",)
+    p = Prompt("s", "t", (img,), asked=asked)
+    cache = DiskCache(tmp_path)
+    cache.put(p.key("b"), "reply", backend="b", kind="judge", text="t", prompt=p)
+    flipped = img.copy()
+    flipped[::37, ::41] ^= 1
+    assert cache.get(p.key("b"), Prompt("s", "t", (flipped,), asked=asked)) == "reply"
+    other = Prompt("s", "t", (255 - img,), asked=asked)
+    assert other.key("b") == p.key("b")
+    assert cache.get(p.key("b"), other) is None and cache.stale == 1
+
+
+def test_an_entry_under_the_old_pixel_key_still_hits(tmp_path):
+    from vlmplan.vlm.types import Prompt
+
+    img = np.full((8, 8, 3), 7, np.uint8)
+    p = Prompt("s", "t", (img,), asked=("scene abc at_mm [0, 0, 0]",))
+    cache = DiskCache(tmp_path)
+    cache.put(p.pixel_key("b"), "old reply", backend="b")  # written before keys named what was asked
+    assert cache.get(p.key("b"), p, p.pixel_key("b")) == "old reply"
+    assert cache.get(p.key("b"), p) is None

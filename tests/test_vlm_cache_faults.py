@@ -167,7 +167,7 @@ def test_a_clean_transcript_replays(recorded):
 
 @pytest.mark.parametrize("damage, match", [
     (lambda t: t[:-30], "line 5 is not JSON .cut short"),
-    (lambda t: t.replace('"transcript": 1', '"transcript": 2'), "lacks its header"),
+    (lambda t: t.replace('"transcript": 2', '"transcript": 3'), "lacks its header"),
     (lambda t: "\n".join(t.splitlines()[1:]), "lacks its header"),
     (lambda t: "\n".join(x[:-9] if i == 2 else x for i, x in enumerate(t.splitlines())), "line 3 is not JSON;"),
     (lambda t: t + json.dumps({"key": json.loads(t.splitlines()[1])["key"], "kind": "judge",

@@ -26,6 +26,10 @@ VIEW_DIRS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [
 _VIEW_UPS = np.array([[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 1, 0], [0, 1, 0]], float)
 _LIGHT = np.array([0.35, 0.25, 0.9]) / np.linalg.norm([0.35, 0.25, 0.9])
 _LIGHT32 = _LIGHT.astype(np.float32)
+RENDER_VERSION = "vlmplan-render-1"
+"""Names the renderer's picture (camera model, shading, background, composite layout): part of
+every judge prompt's key. Bump it when a change alters what a model would see, so caches and
+replay transcripts of the old pictures miss instead of answering for a different image."""
 _lock = threading.Lock()  # the background cache may be filled from several threads
 
 
@@ -189,6 +193,9 @@ class View:
     """The camera that took it."""
     name: str = ""
     """View label (+X, ... for the six views)."""
+    source: str = ""
+    """``Scene.render_identity`` of the scene it was rendered from ('' for an image made
+    elsewhere): with the camera it says what was photographed (vlmplan.vlm.prompts.views_asked)."""
 
 
 class _LazyView(View):
@@ -196,9 +203,10 @@ class _LazyView(View):
     most views of a plan are only segmented (ids, depth), never looked at. Pickles, copies and
     ``dataclasses.replace`` give a plain View with the colour filled in."""
 
-    def __init__(self, rgb=None, depth=None, object_id=None, face_id=None, camera=None, name="", *, shade=None):
+    def __init__(self, rgb=None, depth=None, object_id=None, face_id=None, camera=None, name="", source="", *,
+                 shade=None):
         self.__dict__["_shade"] = shade  # () -> (H, W, 3) uint8, or None once rgb is there
-        super().__init__(rgb, depth, object_id, face_id, camera, name)
+        super().__init__(rgb, depth, object_id, face_id, camera, name, source)
 
     @property
     def rgb(self) -> np.ndarray:
@@ -213,7 +221,7 @@ class _LazyView(View):
         self.__dict__["_rgb"] = value
 
     def __reduce__(self):
-        return View, (self.rgb, self.depth, self.object_id, self.face_id, self.camera, self.name)
+        return View, (self.rgb, self.depth, self.object_id, self.face_id, self.camera, self.name, self.source)
 
 
 def render_view(scene: Scene, camera: Camera, engine: str | None = None) -> View:
@@ -235,6 +243,7 @@ def render_many(scene: Scene, cameras: Sequence[Camera], names: Sequence[str] | 
     obj = np.where(hit, table.object_id[f], np.int32(-1))
     depth = t  # inf on a miss; dirs have camera-z = 1, so t is z depth
     memo: list[np.ndarray] = []
+    source = scene.render_identity
 
     def colour_of(sl: slice, shape: tuple[int, int, int]):
         def shade() -> np.ndarray:
@@ -249,7 +258,7 @@ def render_many(scene: Scene, cameras: Sequence[Camera], names: Sequence[str] | 
         sl = slice(start, start + H * W)
         start += H * W
         views.append(_LazyView(None, depth[sl].reshape(H, W), obj[sl].reshape(H, W), face[sl].reshape(H, W), c,
-                               names[i] if names else "", shade=colour_of(sl, (H, W, 3))))
+                               names[i] if names else "", source, shade=colour_of(sl, (H, W, 3))))
     return views
 
 

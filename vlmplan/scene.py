@@ -100,6 +100,27 @@ class Scene:
         """The scene as one trimesh (no processing, so face indices stay ours)."""
         return trimesh.Trimesh(self.vertices, self.faces, process=False, validate=False)
 
+    @cached_property
+    def render_identity(self) -> str:
+        """What decides this scene's pictures, in the parts that are the same on every machine:
+        sha256 (first 16 hex digits) of the face indices, the per-face object and texture indices,
+        the vertex count, the texture shapes, the medium and the water level to a millimetre.
+
+        Part of every judge prompt's cache and replay key (vlmplan.vlm.prompts.views_asked), in
+        place of the rendered pixels: vertex coordinates and colours are left out because the
+        builders compute them with numpy's transcendental functions, whose SIMD kernels give other
+        last bits on another CPU, and one flipped edge pixel would change a pixel hash. What the
+        identity leaves out is checked by comparing each recorded image with the new render
+        (vlmplan.vlm.types.images_agree), never trusted blindly."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for a in (self.faces, self.face_object, self.face_texture):
+            h.update(b"-" if a is None else np.ascontiguousarray(a, np.int64).tobytes())
+        h.update(str((len(self.vertices), [t.shape for t in self.textures], self.medium,
+                      None if self.water_level is None else round(1000 * float(self.water_level)))).encode())
+        return h.hexdigest()[:16]
+
     @property
     def n_faces(self) -> int:
         return int(len(self.faces))

@@ -122,11 +122,15 @@ class PromptedVLM(VLM):
 
     @property
     def transcript(self) -> list[dict]:
-        """Every (key, kind, reply) this backend answered in this process (for replay:)."""
+        """Every answer this backend used in this process, as transcript entries (key, kind,
+        reply, and for a judge prompt what it asked and its image's thumbnail; for replay:)."""
         return self.__dict__.setdefault("_transcript", [])
 
     def _record(self, key: str, prompt: Prompt, reply: str) -> None:
-        self.transcript.append({"key": key, "kind": prompt.kind, "reply": reply})
+        entry = {"key": key, "kind": prompt.kind, "reply": reply}
+        if prompt.images:  # what was asked, and the image it was asked about, for inspection and checks
+            entry.update(asked=list(prompt.asked), images=list(prompt.thumbnails))
+        self.transcript.append(entry)
 
     def _ask_many(self, prompts: Sequence[Prompt], parses, done=None) -> list:
         return ask_many(prompts, parses, send_many=self.send_many, backend_id=self.backend_id, usage=self.usage,

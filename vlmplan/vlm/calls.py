@@ -2,9 +2,11 @@
 
 :func:`ask_many` answers a list of prompts, each with the function that parses its reply:
 
-1. **Cache.** Identical prompts (same key: backend id, texts, image hashes) are asked once. A
-   cached reply is used when it parses; one that does not (written by an older version) is a miss
-   and gets replaced.
+1. **Cache.** Identical prompts (same key: backend id, texts, and what each image shows, see
+   vlmplan.vlm.types.Prompt.key) are asked once. A cached reply is used when it parses and its
+   recorded image agrees with this prompt's (vlmplan.vlm.types.images_agree); one that does not
+   (written by an older version, or for a scene that has changed since) is a miss and gets
+   replaced.
 2. **Send.** The misses go through the backend's one hook, ``send_many(prompts, on_reply)``,
    which calls ``on_reply(i, text, info)`` as each reply arrives (``info``: optional
    ``prompt_tokens``, ``completion_tokens``, ``cost_usd``, ``seconds``), or raises ApiError. A
@@ -104,7 +106,8 @@ def ask_many(prompts: Sequence[Prompt], parses: Sequence[Parse | None] | None, *
 
     pending: list[tuple[str, list[int]]] = []
     for key, idx in groups.items():
-        hit = cache.get(key) if cache is not None else None
+        first = prompts[idx[0]]
+        hit = cache.get(key, first, first.pixel_key(backend_id)) if cache is not None else None
         if hit is not None:
             try:
                 got = parsed(idx, hit)
@@ -146,7 +149,7 @@ def ask_many(prompts: Sequence[Prompt], parses: Sequence[Parse | None] | None, *
                         failed(idx, e, attempt + 1)
                     return
                 if cache is not None:
-                    cache.put(key, text, backend=backend_id, kind=prompt.kind, text=prompt.text)
+                    cache.put(key, text, backend=backend_id, kind=prompt.kind, text=prompt.text, prompt=prompt)
                 if record is not None:
                     record(key, prompt, text)
                 answered(idx, got)

@@ -78,14 +78,17 @@ def _examples_text() -> str:
     return "\n".join(lines)
 
 
-def judge_prompt(pois: Sequence[POI], image: np.ndarray, request: str | None = None) -> Prompt:
+def judge_prompt(pois: Sequence[POI], image: np.ndarray, request: str | None = None,
+                 shows: str | None = None) -> Prompt:
+    """The judge prompt for ``pois`` about ``image``; ``shows``: what the image shows
+    (:func:`views_asked`), which then keys the prompt instead of the pixels."""
     asked = [{"name": p.name, "relation": p.relation} for p in pois]
     req = f"The user's request: {json.dumps(request)}\n" if request else ""
     schema = ('{"pois": [{"name": "<as asked>", "visible": true|false, "relation_ok": true|false, '
               '"best_view": "+X|-X|+Y|-Y|+Z|-Z", "box": [x0, y0, x1, y1], "reason": "<short>"}]}')
     user = (f"{_examples_text()}\n\n{req}POIs to judge from this point: {json.dumps(asked)}\n"
             f"Answer with JSON only, one entry per POI: {schema}")
-    return Prompt(JUDGE_SYSTEM, user, (image,), kind="judge")
+    return Prompt(JUDGE_SYSTEM, user, (image,), kind="judge", asked=(shows,) if shows else ())
 
 
 def views_image(views: Sequence, size: int = 512) -> np.ndarray:
@@ -98,8 +101,32 @@ def views_image(views: Sequence, size: int = 512) -> np.ndarray:
         import cv2
 
         views = [View(cv2.resize(v.rgb, (size, size), interpolation=cv2.INTER_AREA), v.depth, v.object_id,
-                      v.face_id, v.camera, v.name) for v in views]
+                      v.face_id, v.camera, v.name, v.source) for v in views]
     return composite(views)
+
+
+def views_asked(views: Sequence, size: int = 512) -> str | None:
+    """What the composite of ``views`` shows, in words that are the same on every machine: the
+    renderer's version, the scene's render identity, the size, and each view's name, field of
+    view and pose (position to a millimetre, axes to 1e-6). None when a view was not rendered
+    by vlmplan (an image given as pixels): its key then hashes the pixels.
+
+    This, not the pixels, keys judge prompts (vlmplan.vlm.types.Prompt.key): another CPU's last
+    bits move a viewpoint by far less than a millimetre but may flip an edge pixel."""
+    from ..render import RENDER_VERSION, View
+
+    if not len(views) or not all(isinstance(v, View) and v.source and v.camera is not None for v in views):
+        return None
+    sources = {v.source for v in views}
+    if len(sources) != 1:
+        return None
+    parts = [f"{RENDER_VERSION} scene {sources.pop()} composite of {len(views)} at {size}px"]
+    for v in views:
+        c = v.camera
+        p = np.round(np.asarray(c.position, float) * 1000).astype(np.int64).tolist()
+        R = np.round(np.asarray(c.T_world_cam[:3, :3], float) * 1e6).astype(np.int64).ravel().tolist()
+        parts.append(f"{v.name or '?'} fov {float(c.fov_y_deg):.3f} {c.width}x{c.height} at_mm {p} R_1e6 {R}")
+    return "; ".join(parts)
 
 
 def judge_calls(query: JudgeQuery, mode: JudgeMode = "batched",
@@ -109,5 +136,6 @@ def judge_calls(query: JudgeQuery, mode: JudgeMode = "batched",
     views (each resized to ``image_size``). The judgements of the query are the parsed replies
     concatenated in this order."""
     image = views_image(query.views, image_size)
+    shows = views_asked(query.views, image_size)
     groups = [tuple(query.pois)] if mode == "batched" else [(p,) for p in query.pois]
-    return [(judge_prompt(g, image, query.request), JudgeReplyParser(g)) for g in groups]
+    return [(judge_prompt(g, image, query.request, shows), JudgeReplyParser(g)) for g in groups]

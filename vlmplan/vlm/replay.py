@@ -1,8 +1,14 @@
-"""``replay:FILE``: answers from a recorded transcript, bit for bit, with no key or weights.
+"""``replay:FILE``: answers from a recorded transcript, with no key or weights, on any machine.
 
-A transcript is JSON lines: a header ``{"transcript": 1, "backend": "<original spec>"}`` then
-``{"key", "kind", "reply"}`` per call. The prompts are rebuilt exactly as the original run
-built them, so the keys match; a query the transcript lacks is a ReplayMiss naming it.
+A transcript is JSON lines: a header ``{"transcript": 2, "backend": "<original spec>"}`` then
+``{"key", "kind", "reply"}`` per call, with ``asked`` (what the prompt's image shows, in words)
+and ``images`` (its thumbnail, base64 PNG) for judge prompts. The prompts are rebuilt as the
+original run built them; their keys name what was asked (the scene's render identity and the
+camera poses to a millimetre, vlmplan.vlm.types.Prompt.key), not the pixels, so a transcript
+recorded on one machine replays on another whose renders differ in last bits. Each hit's image
+is compared with the recorded thumbnail: a scene that changed since is a ReplayMiss saying so,
+never a reply for another picture. A query the transcript lacks is a ReplayMiss naming it.
+Version 1 transcripts (keys that hash the pixels) still replay where the pixels match.
 Transcripts come from ``Plan.vlm_transcript`` (written by Plan.save as transcript.jsonl) or
 ``DiskCache.export_transcript``. Replies are looked up one prompt at a time (:meth:`complete`,
 the simplest hook of the shared call loop in vlmplan.vlm.calls); parsing, accounting and the
@@ -16,7 +22,7 @@ from pathlib import Path
 
 from ..errors import ReplayMiss, VlmError
 from .base import PromptedVLM
-from .types import OnParseFailure, Prompt
+from .types import OnParseFailure, Prompt, images_agree
 
 
 class ReplayVLM(PromptedVLM):
@@ -25,7 +31,7 @@ class ReplayVLM(PromptedVLM):
     def __init__(self, path: str | Path, on_parse_failure: OnParseFailure = "no"):
         super().__init__(on_parse_failure)
         self.path = Path(path)
-        self.original, self.answers, self.image_size = read_transcript(self.path)
+        self.original, self.answers, self.image_size, self.images = read_transcript(self.path)
         self.spec = f"replay:{self.path}"
 
     @property
@@ -34,7 +40,16 @@ class ReplayVLM(PromptedVLM):
 
     def complete(self, prompt: Prompt) -> tuple[str, dict]:
         key = prompt.key(self.backend_id)
-        if key not in self.answers:
+        if key not in self.answers:  # a transcript recorded before keys named what was asked
+            key = next((k for k in (prompt.pixel_key(self.backend_id),) if k in self.answers), key)
+        if key in self.answers:
+            agree, worst = images_agree(prompt, self.images.get(key))
+            if not agree:
+                raise ReplayMiss(f"transcript {self.path.name}: the recorded image for this {prompt.kind} query "
+                                 f"(key {key[:12]}) differs from this render in {100 * worst:.0f}% of its "
+                                 "thumbnail's pixels: the scene's geometry or colours changed since the recording; "
+                                 "replay on the recorded scene")
+        else:
             lines = prompt.text.splitlines() or [""]
             # the line that names the query: the POIs asked, or the request to extract
             head = next((x for x in lines if x.startswith(("POIs to judge", "Now the real request"))), lines[-1])
@@ -45,8 +60,9 @@ class ReplayVLM(PromptedVLM):
         return self.answers[key], {}
 
 
-def read_transcript(path: Path) -> tuple[str, dict[str, str], int]:
-    """(original backend id, {key: reply}, image size) from a transcript file; VlmError naming the
+def read_transcript(path: Path) -> tuple[str, dict[str, str], int, dict[str, list[str]]]:
+    """(original backend id, {key: reply}, image size, {key: recorded thumbnails}) from a
+    transcript file (version 1 or 2, vlmplan.vlm.cache.TRANSCRIPT_VERSION); VlmError naming the
     file, the line and what is wrong (missing, not UTF-8, not JSON lines, no header, an entry
     without key or reply, a key answered twice differently). Plain JSON only: never evaluated."""
     if not path.exists():
@@ -71,10 +87,11 @@ def read_transcript(path: Path) -> tuple[str, dict[str, str], int]:
             raise VlmError(f"replay transcript {path} is not JSON lines: line {n} is not JSON{cut}; record it "
                            "again or delete that line") from None
     header = rows[0][1] if rows else None
-    if not isinstance(header, dict) or header.get("transcript") != 1 or not isinstance(header.get("backend"), str):
+    if not isinstance(header, dict) or header.get("transcript") not in (1, 2) or not isinstance(header.get("backend"), str):
         raise VlmError(f"replay transcript {path} lacks its header line "
                        '{"transcript": 1, "backend": ...} (is it a transcript written by vlmplan?)')
     answers: dict[str, str] = {}
+    images: dict[str, list[str]] = {}
     for n, e in rows[1:]:
         if not (isinstance(e, dict) and isinstance(e.get("key"), str) and isinstance(e.get("reply"), str)):
             raise VlmError(f"replay transcript {path} line {n} is not an entry "
@@ -83,7 +100,9 @@ def read_transcript(path: Path) -> tuple[str, dict[str, str], int]:
             raise VlmError(f"replay transcript {path} line {n} answers key {e['key'][:12]} again, differently; "
                            "was it edited or concatenated from two runs?")
         answers[e["key"]] = e["reply"]
+        if isinstance(e.get("images"), list) and all(isinstance(b, str) for b in e["images"]):
+            images[e["key"]] = e["images"]
     size = header.get("image_size", 512)
     if isinstance(size, bool) or not isinstance(size, int) or not 8 <= size <= 8192:
         raise VlmError(f"replay transcript {path}: image_size must be a whole number of pixels, got {size!r}")
-    return header["backend"], answers, size
+    return header["backend"], answers, size, images

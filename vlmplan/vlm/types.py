@@ -6,10 +6,13 @@ loop and the backends all build on it without cycles.
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import io
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -100,6 +103,16 @@ def png_bytes(img: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
+THUMB_SCALE = 4
+"""A recorded image is kept at 1/THUMB_SCALE of its size (each side), losslessly as PNG."""
+THUMB_LEVELS = 32
+"""Two thumbnails' pixels agree when no colour channel differs by more than this (of 255)..."""
+THUMB_FRACTION = 0.02
+"""... and two thumbnails agree when at most this fraction of their pixels disagree: a flipped
+edge pixel, another ray engine's shading or another CPU's last bits pass; a moved object, another
+scene or another viewpoint does not (tests/test_vlm_types.py)."""
+
+
 @dataclass(frozen=True)
 class Prompt:
     """One model call: a system text, a user text, and images."""
@@ -110,16 +123,100 @@ class Prompt:
     """(H, W, 3) uint8 images, sent in order after the text."""
     kind: str = "judge"
     """'extract' or 'judge' (for accounting and transcripts)."""
+    asked: tuple[str, ...] = ()
+    """What each image shows, when the planner rendered it (vlmplan.vlm.prompts.views_asked: the
+    scene's render identity, the renderer's version, the image size and each camera's pose to a
+    millimetre): the key then names the question, not the pixels, so a cache or a replay
+    transcript made on one machine hits on another whose renders differ in last bits. Empty (or
+    shorter than ``images``): the key hashes the pixels."""
 
     def key(self, backend_id: str) -> str:
-        """Cache key: backend id, both texts and the image hashes."""
+        """Cache and replay key: backend id, both texts, and for each image what it shows
+        (``asked``) or, for an image of unknown origin, its pixel hash."""
+        if len(self.asked) != len(self.images):
+            return self.pixel_key(backend_id)
+        h = self._texts_hash(backend_id)
+        for a in self.asked:
+            h.update(b"asked:" + a.encode())
+            h.update(b"\0")
+        return h.hexdigest()
+
+    def pixel_key(self, backend_id: str) -> str:
+        """The key of vlmplan before ``asked`` (backend id, texts, image hashes): still read, so
+        caches and transcripts recorded then keep answering where the pixels match bit for bit."""
+        h = self._texts_hash(backend_id)
+        for img in self.images:
+            h.update(image_sha(img).encode())
+        return h.hexdigest()
+
+    def _texts_hash(self, backend_id: str):
         h = hashlib.sha256()
         for part in (backend_id, self.system, self.text):
             h.update(part.encode())
             h.update(b"\0")
+        return h
+
+    @cached_property
+    def thumbnails(self) -> tuple[str, ...]:
+        """Each image at 1/THUMB_SCALE a side as base64 PNG: kept beside a recorded reply so a
+        transcript can be looked at, and so a hit can be checked against the image it answered
+        (:func:`images_agree`)."""
+        out = []
         for img in self.images:
-            h.update(image_sha(img).encode())
-        return h.hexdigest()
+            t = thumbnail(img)
+            out.append(base64.b64encode(png_bytes(t[..., 0] if t.shape[2] == 1 else t)).decode("ascii"))
+        return tuple(out)
+
+
+def thumbnail(img: np.ndarray) -> np.ndarray:
+    """(H // THUMB_SCALE, W // THUMB_SCALE, C) uint8: the mean of each THUMB_SCALE-square block
+    of ``img`` (H, W[, C]) (plain numpy, so every machine and library version shrinks alike; an
+    image smaller than a block is kept whole)."""
+    a = np.asarray(img, np.uint8)
+    if a.ndim > 3:  # a stack of images: one above the other
+        a = a.reshape(-1, a.shape[-2], a.shape[-1])
+    a = a.reshape(a.shape[0], a.shape[1], -1) if a.ndim >= 2 else a.reshape(1, -1, 1)
+    k = THUMB_SCALE if min(a.shape[:2]) >= THUMB_SCALE else 1
+    h, w = a.shape[0] // k, a.shape[1] // k
+    blocks = a[:h * k, :w * k].reshape(h, k, w, k, a.shape[2]).astype(np.float32).mean(axis=(1, 3))
+    return np.rint(blocks).astype(np.uint8)
+
+
+def decode_thumbnail(b64: str) -> np.ndarray | None:
+    """The image of a recorded thumbnail, or None when it is not a readable base64 PNG."""
+    from PIL import Image
+
+    try:
+        a = np.asarray(Image.open(io.BytesIO(base64.b64decode(b64, validate=True))))
+    except Exception:  # noqa: BLE001 - any undecodable thumbnail is just 'unknown'
+        return None
+    return a.reshape(a.shape[0], a.shape[1], -1)
+
+
+def thumbnail_disagreement(recorded: np.ndarray, img: np.ndarray) -> float:
+    """Fraction of thumbnail pixels where ``img``'s thumbnail differs from ``recorded`` by more
+    than THUMB_LEVELS in some channel (1.0 when the sizes differ)."""
+    now = thumbnail(img)
+    if now.shape != recorded.shape:
+        return 1.0
+    diff = np.abs(now.astype(np.int16) - recorded.astype(np.int16)).max(axis=-1)
+    return float(np.mean(diff > THUMB_LEVELS))
+
+
+def images_agree(prompt: Prompt, recorded: Sequence[str] | None) -> tuple[bool, float]:
+    """(whether ``prompt``'s images are those the recorded thumbnails show, the worst fraction of
+    disagreeing pixels). Nothing recorded (an older entry) or an unreadable thumbnail is taken
+    as agreement, since the key already matched."""
+    if not recorded:
+        return True, 0.0
+    if len(recorded) != len(prompt.images):
+        return False, 1.0
+    worst = 0.0
+    for b64, img in zip(recorded, prompt.images):
+        rec = decode_thumbnail(b64) if isinstance(b64, str) else None
+        if rec is not None:
+            worst = max(worst, thumbnail_disagreement(rec, img))
+    return worst <= THUMB_FRACTION, worst
 
 
 @dataclass(frozen=True)
