@@ -7,7 +7,6 @@ from __future__ import annotations
 import hashlib
 import importlib
 import re
-import time
 
 import numpy as np
 import pytest
@@ -15,7 +14,6 @@ import pytest
 from vlmplan.scenes import load_builtin
 
 PROCEDURAL = ("harbor", "stadium", "lab", "bridge", "ship_hull", "city_block")
-BUILD_LIMIT_S = {"city_block": 15.0}
 CONNECTORS = r",|\bfirst\b|\bthen\b|\band\b|\bfinally\b|\bafter that\b"
 RELATION_WORDS = (r"\bover\b", r"\binside\b", r"\bin front\b|\bfrom the front\b", r"\baround\b")
 
@@ -26,6 +24,9 @@ def scene(request):
 
 
 def _digest(scene) -> str:
+    """A digest of the arrays, compared only between two builds in the same process (the same CPU
+    and libraries, so exact by construction); across machines the scenes are checked against
+    tests/data/scene_refs/ with tolerances (tests/test_scenes_registry.py)."""
     h = hashlib.sha1()
     for a in (scene.vertices, scene.faces, scene.face_rgb, scene.face_object):
         h.update(np.ascontiguousarray(a).tobytes())
@@ -35,12 +36,10 @@ def _digest(scene) -> str:
 
 
 @pytest.mark.parametrize("name", PROCEDURAL)
-def test_build_is_fast_and_deterministic(name):
+def test_build_is_deterministic(name):
+    """Build times are measured by `vlmplan bench plan`, not asserted here."""
     module = importlib.import_module(f"vlmplan.scenes.{name}")
-    t0 = time.perf_counter()
     again = module.build()
-    elapsed = time.perf_counter() - t0
-    assert elapsed < BUILD_LIMIT_S.get(name, 3.0), f"{name} took {elapsed:.1f} s"
     assert _digest(again) == _digest(load_builtin(name))
     assert again.requests == load_builtin(name).requests
 

@@ -1,14 +1,13 @@
-"""The registry: every registered built-in scene loads, with valid objects; harbor, lab and fzk_haus
-load bit-identically to their recorded fingerprints."""
+"""The registry: every registered built-in scene loads, with valid objects, and matches its
+committed reference within stated tolerances (tests/scene_reference.py), on any CPU."""
 
 from __future__ import annotations
 
-import hashlib
-import json
-from pathlib import Path
+import dataclasses
 
 import numpy as np
 import pytest
+from scene_reference import compare, load_reference, reference_path
 
 from vlmplan import scenes
 from vlmplan.scenes import load_scene
@@ -41,47 +40,42 @@ def test_builtin_scene_loads(name):
 
 
 # ---------------------------------------------------------------------------------------------
-# fingerprints: recorded before vlmplan/scene.py was split into vlmplan/scenes/; a refactor of the
-# loaders or builders must leave every one of these values bit-identical
+# references: every built-in scene against a small committed summary with stated tolerances
+# (tests/scene_reference.py says why not a hash: another CPU's SIMD sin/cos/exp change last bits).
+# A refactor of the loaders or builders must keep every scene within them; a deliberate change
+# rewrites the reference with `python tests/scene_reference.py NAME`.
 
 
-def _fingerprint(scene) -> str:
-    """sha256 of every array and annotation of ``scene`` (not its absolute file path)."""
-    h = hashlib.sha256()
-    arrays = (scene.vertices, scene.faces, scene.face_rgb, scene.face_object, scene.face_part,
-              scene.part_solid, scene.face_uv, scene.face_texture, scene.flight_bounds, scene.home,
-              *scene.textures)
-    for a in arrays:
-        h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes())
-    for o in scene.objects:
-        h.update(json.dumps([o.name, o.index, list(o.aliases)]).encode())
-        for a in (o.face_ids, o.bounds, o.front):
-            h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes())
-    h.update(json.dumps([scene.name, list(scene.requests), scene.medium, scene.water_level,
-                         scene.description, Path(scene.source).name]).encode())
-    return h.hexdigest()
+@pytest.mark.parametrize("name", scenes.scene_names())
+def test_builtin_scene_matches_its_reference(name):
+    assert not compare(load_scene(name), load_reference(name))
 
 
-FINGERPRINTS = {
-    "harbor": (19138, [[-60.001, -40.001000000000005, -3.001], [60.001, 40.001, 25.301]],
-               ("water", "warehouse", "flag", "pier", "boat", "sailboat", "lighthouse"),
-               "8d28489e1d60f906c9fd51b6bd14da9917281de84a5f4964489822a7af51efc9"),
-    "lab": (2906, [[-0.12100000000000044, -0.12100000000000044, -0.101], [10.121, 8.121, 3.601]],
-            ("door", "robot", "logo", "table", "shelf", "whiteboard"),
-            "61480e81cbd900c3e88ade1b35e5c8778df49957f64dd99ad9b2a9ea9325cf3d"),
-    "fzk_haus": (36310, [[-14.0, -15.0, -1.0], [26.0, 25.0, 6.317691326141357]],
-                 ("roof", "front door", "bedroom door", "bathroom door", "office door", "terrace door",
-                  "stair", "exterior walls", "interior walls", *(f"window {i}" for i in range(1, 12)),
-                  "kitchen", "office", "bathroom", "bedroom", "living room", "hallway", "gallery"),
-                 "24ab150bd320950c38abe822d5cd5b2d09aefd2b2135a01068cc34e106f9cc71"),
-}
+def _perturbed(scene, rel: float, seed: int = 0):
+    """``scene`` with every vertex coordinate moved by a relative ``rel`` (random sign): more
+    than another CPU changes."""
+    rng = np.random.default_rng(seed)
+    v = scene.vertices * (1 + rel * rng.choice([-1.0, 1.0], size=scene.vertices.shape))
+    return dataclasses.replace(scene, vertices=v)
 
 
-@pytest.mark.parametrize("name", sorted(FINGERPRINTS))
-def test_builtin_fingerprint(name):
-    n_faces, bounds, objects, digest = FINGERPRINTS[name]
-    scene = load_scene(name)
-    assert scene.n_faces == n_faces
-    assert scene.bounds.tolist() == bounds
-    assert scene.object_names == objects
-    assert _fingerprint(scene) == digest
+def test_the_check_tolerates_last_bits_and_catches_real_changes():
+    """1e-9 relative on every vertex (far beyond another CPU's last bits) passes; a 1 mm move of
+    one object, one face recoloured by 3 levels, or a face dropped does not."""
+    scene = load_scene("harbor")
+    ref = load_reference("harbor")
+    assert not np.array_equal(_perturbed(scene, 1e-9).vertices, scene.vertices)
+    assert not compare(_perturbed(scene, 1e-9), ref)
+    moved = scene.vertices.copy()
+    moved[np.unique(scene.faces[scene.object("boat").face_ids])] += [0.0, 0.0, 0.001]  # metres
+    assert any("vertices" in w for w in compare(dataclasses.replace(scene, vertices=moved), ref))
+    rgb = scene.face_rgb.copy()
+    rgb[::max(1, len(rgb) // 256)] = np.clip(rgb[::max(1, len(rgb) // 256)].astype(int) + 3, 0, 255)
+    assert any("face_rgb" in w for w in compare(dataclasses.replace(scene, face_rgb=rgb.astype(np.uint8)), ref))
+    assert any("faces" in w for w in compare(dataclasses.replace(scene, faces=scene.faces[::-1].copy()), ref))
+
+
+def test_references_stay_small():
+    """The committed summaries are a few tens of kilobytes each, not copies of the scenes."""
+    for name in scenes.scene_names():
+        assert 1_000 < reference_path(name).stat().st_size < 120_000, name

@@ -209,15 +209,34 @@ def _make_objects(vertices, faces, face_object, names, annotations) -> tuple[Sce
     return tuple(objects)
 
 
+def merged_vertex_ids(vertices: np.ndarray, rel_tol: float = 1e-9) -> np.ndarray:
+    """(V,) int: one id per group of vertices closer than ``rel_tol`` x the scene's size (the
+    smallest index of each group; chains join).
+
+    A distance test, not rounding to a grid: twins a last bit apart on either side of a grid line
+    would round apart on one CPU and together on another."""
+    from scipy import sparse
+    from scipy.sparse import csgraph
+    from scipy.spatial import cKDTree
+
+    v = np.asarray(vertices, float)
+    scale = max(float(np.ptp(v, axis=0).max()), 1e-9) if len(v) else 1.0
+    pairs = cKDTree(v).query_pairs(rel_tol * scale, output_type="ndarray") if len(v) else np.zeros((0, 2), int)
+    if not len(pairs):
+        return np.arange(len(v))
+    g = sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(v), len(v)))
+    _, label = csgraph.connected_components(g, directed=False)
+    first = np.full(label.max() + 1, len(v))
+    np.minimum.at(first, label, np.arange(len(v)))
+    return first[label]
+
+
 def solid_components(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Connected pieces of a triangle soup (vertices merged by position) and whether each is closed.
 
     Returns (F,) int component labels and (C,) bool: every edge of the piece has exactly two faces.
     """
-    scale = max(float(np.ptp(vertices, axis=0).max()), 1e-9)
-    key = np.round(vertices / (scale * 1e-9)).astype(np.int64)
-    _, vid = np.unique(key, axis=0, return_inverse=True)
-    f = vid.ravel()[faces]
+    f = merged_vertex_ids(vertices)[faces]
     edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
     edge_face = np.tile(np.arange(len(f)), 3)
     uniq, inv, counts = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
