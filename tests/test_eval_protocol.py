@@ -11,7 +11,7 @@ import trimesh
 
 from vlmplan.errors import VlmplanError
 from vlmplan.eval import ProtocolConfig, ProtocolItem, sample_protocol
-from vlmplan.eval.truth import visible_pixels
+from vlmplan.truth import visible_pixels
 from vlmplan.geometry import collider, flight_region
 from vlmplan.relations import Box, inspect_range, relation_defined, relation_holds
 from vlmplan.render import six_views

@@ -32,7 +32,7 @@ KNOWN_CYCLES: tuple[frozenset[str], ...] = ()
 APPLICATION = ("vlmplan.cli", "vlmplan.pipeline", "vlmplan.plan_config", "vlmplan.plan_result", "vlmplan.viz",
                "vlmplan.experiments", "vlmplan.eval", "vlmplan.sft")
 FORBIDDEN_FOR_CORE = ("vlmplan.cli", "vlmplan.pipeline", "vlmplan.plan_config", "vlmplan.plan_result", "vlmplan.viz",
-                      "vlmplan.experiments")
+                      "vlmplan.experiments", "vlmplan.eval")  # ground truth for judges and metrics: vlmplan.truth
 HEAVY = ("torch", "transformers", "openai", "jax", "ray", "open3d")
 
 
@@ -162,7 +162,7 @@ def test_core_does_not_import_the_application_layers():
     graph = import_graph()
     bad = sorted(f"{m} imports {t}" for m, targets in graph.items() if not _in(m, APPLICATION)
                  for t in targets if _in(t, FORBIDDEN_FOR_CORE))
-    assert not bad, "core modules import cli / pipeline / viz / experiments:\n  " + "\n  ".join(bad)
+    assert not bad, "core modules import cli / pipeline / viz / experiments / eval:\n  " + "\n  ".join(bad)
 
 
 def _heavy_after(code: str) -> tuple[str, list[str]]:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .orient import max_yaw_rate
-from .eval.truth import apparent_size_deg
+from .truth import apparent_size_deg
 from .relations import Box, box_distance, relation_truth
 from .render import Camera, View, render_view
 from .segment import SALIENCY_THRESHOLD

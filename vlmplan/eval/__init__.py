@@ -16,15 +16,15 @@ data comes from here, and every relation is decided by :mod:`vlmplan.relations` 
 
 from __future__ import annotations
 
-from .judges import average_win_rates, judge_protocol, judge_protocol_many, seconds_per_call, win_rates
-from .protocol import ProtocolConfig, ProtocolItem, sample_protocol
-from .truth import (
+from ..truth import (
     annotated_box,
     apparent_size_deg,
     relation_truth_at,
     require_annotated,
     visible_pixels,
 )
+from .judges import average_win_rates, judge_protocol, judge_protocol_many, seconds_per_call, win_rates
+from .protocol import ProtocolConfig, ProtocolItem, sample_protocol
 
 __all__ = ["annotated_box", "apparent_size_deg", "relation_truth_at", "require_annotated", "visible_pixels",
            "ProtocolConfig", "ProtocolItem", "sample_protocol",

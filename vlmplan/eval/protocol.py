@@ -50,7 +50,7 @@ from ..relations import (RELATION_NAMES, Box, RelationConfig, inspect_range, rel
                          sample_region)
 from ..render import six_views
 from ..task import POI
-from .truth import require_annotated, visible_pixels
+from ..truth import require_annotated, visible_pixels
 
 Source = Literal["region", "near_miss", "random"]
 

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .. import __version__
-from ..eval.truth import require_annotated
+from ..truth import require_annotated
 from ..scenes import load_scene
 from .data import SftDataConfig, scene_records
 from .formats import formats_of, write_records

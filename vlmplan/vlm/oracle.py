@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import VlmError
-from ..eval.truth import visible_pixels
+from ..truth import visible_pixels
 from ..relations import Box, RelationConfig, relation_defined, relation_holds
 from ..task import POI, Task
 from .base import VLM

@@ -56,7 +56,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from ..errors import UnknownBackend
-from ..eval.truth import apparent_size_deg, visible_pixels
+from ..truth import apparent_size_deg, visible_pixels
 from ..relations import Box, RelationConfig, box_distance, inspect_range
 from ..task import POI
 from .base import Judgement

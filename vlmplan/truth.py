@@ -1,5 +1,10 @@
 """Ground truth for one annotated object seen from viewpoints: the building blocks of every grade.
 
+It sits below everything that reads annotations by design (the ``oracle`` and ``sim:`` judges in
+vlmplan.vlm, the metrics, the evaluation package), so nothing in the core imports vlmplan.eval.
+The planner itself never calls it: annotations reach a plan only through a judge or a segmenter
+the user chose by name.
+
 * visibility: how many pixels of each view show the object (from the renderer's object ids);
 * relation: :func:`vlmplan.relations.relation_truth` on the object's annotated box and front,
   None where the relation is undefined (in_front of an object without an annotated front);
@@ -10,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import UnknownObject, VlmplanError
-from ..relations import Box, RelationConfig, relation_truth
+from .errors import UnknownObject, VlmplanError
+from .relations import Box, RelationConfig, relation_truth
 
 
 def require_annotated(scene, what: str) -> None:
