@@ -56,6 +56,9 @@ def test_export_command(planned, fmt, suffix, tmp_path):
     (["plan", "--scene", "harbor", "--request", "fly over the submarine"], "objects"),
     (["export", "missing.json", "--format", "qgc"], "not found"),
     (["bench", "everything"], "valid"),
+    (["bench", "route", "--seeds", "2"], "--seeds is for 'vlmplan bench robustness'"),
+    (["bench", "robustness", "--vlm", "sim:nope"], "unknown VLM backend"),
+    (["bench", "robustness", "--n", "3"], "not for 'vlmplan bench robustness'"),
 ])
 def test_user_mistakes_are_one_line(args, needle):
     r = run(*args)

@@ -54,8 +54,15 @@ def test_plan_meets_the_task(result):
     v = at["van"] - np.array([6.0, -9.0, 1.1])
     assert v[1] > 1.1 and np.degrees(np.arccos(v[1] / np.linalg.norm(v))) <= 45.0, at["van"]
     for i, p in enumerate(task.pois):  # the flown camera points at each POI's box centre at its visit
-        c = plan.scene.object(p.name).center - plan.visit_positions[i]
+        obj = plan.scene.object(p.name)
+        c = obj.center - plan.visit_positions[i]
         d = plan.visit_directions[i]
+        radius = 0.5 * np.linalg.norm(obj.bounds[1] - obj.bounds[0])
+        if radius >= np.linalg.norm(c) * np.sin(np.radians(plan.config.keyframe_fov_deg) / 2):
+            # closer than the whole object fits in the keyframe: the camera ray must meet its box
+            t = [(obj.bounds[k] - plan.visit_positions[i]) / np.where(np.abs(d) < 1e-12, 1e-12, d) for k in (0, 1)]
+            assert np.maximum(*t).min() >= max(np.minimum(*t).max(), 0.0), p
+            continue
         assert np.degrees(np.arccos(c @ d / np.linalg.norm(c))) <= 25.0, p
         g = plan.ground_truth[i]
         assert g["poi"] == p.name and g["seen"], g

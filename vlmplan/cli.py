@@ -103,19 +103,21 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("what", nargs="?", default="all", help="route, trajopt, render, roadmap (the ray "
                    "engines side by side on city_block), all, builtins (every built-in "
                    "request planned with the oracle and graded per POI) or soak (many small random plans, each "
-                   "checked against the mesh, its route and a replan), calls, vlm or plan (docs/experiments.md)")
+                   "checked against the mesh, its route and a replan), calls, vlm, plan or robustness (POIs served "
+                   "under fallible simulated judges, evidence model against one answer; docs/experiments.md)")
     b.add_argument("--scene", action="append", default=None, help="builtins, soak: only these scenes (repeatable)")
     b.add_argument("--samples", type=_count, default=None, help="builtins: roadmap samples (default 800); "
                    "soak: the largest roadmap drawn (default 120)")
     b.add_argument("--out", default=None, help="builtins: also write the table as CSV here; soak: a folder for "
                    "the per-plan results (a rerun resumes there)")
     b.add_argument("--n", type=_count, default=None, help="soak: plans (default 30)")
+    b.add_argument("--seeds", type=_count, default=None, help="robustness: seeds per request (default 3)")
     b.add_argument("--seed", type=_seed, default=0, help="soak: seed of the draws")
     b.add_argument("--vlm", action="append", default=None, help="soak: judges to draw from (repeatable; default "
-                   "oracle, sim:gpt-4o, sim:qwen2.5-vl-7b)")
+                   "oracle, sim:gpt-4o, sim:qwen2.5-vl-7b); robustness: judges (default sim:qwen2.5-vl-7b, sim:gpt-4o)")
     b.add_argument("--base-url", help="soak: OpenAI-compatible server for openai: judges")
     b.add_argument("--vlm-opt", action="append", default=[], metavar="KEY=VALUE", help="soak: judge option")
-    b.add_argument("--segmenter", help="soak: segmenter spec (default: the judge's)")
+    b.add_argument("--segmenter", help="soak, robustness: segmenter spec (default: the judge's)")
     b.add_argument("--replan-every", type=_count, default=None,
                    help="soak: replan every k-th plan and compare plan.json (default 1: all)")
     b.add_argument("--latency", type=float, default=None,
@@ -398,17 +400,23 @@ def _bench(args) -> int:
     from .experiments import bench
     from .scenes import scene_names
 
-    valid = ("route", "trajopt", "render", "roadmap", "all", "builtins", "soak", "calls", "vlm", "plan")
+    valid = ("route", "trajopt", "render", "roadmap", "all", "builtins", "soak", "calls", "vlm", "plan", "robustness")
     if args.what not in valid:
         raise VlmplanError(f"unknown benchmark {args.what!r}; valid: {', '.join(valid)}")
     for s in args.scene or ():
         if s not in scene_names():
             raise VlmplanError(f"unknown built-in scene {s!r}; valid: {', '.join(scene_names())}")
+    if args.what == "robustness":
+        return _robustness(args)
+    if args.seeds is not None:
+        raise VlmplanError("--seeds is for 'vlmplan bench robustness'")
     soak_only = {"--n": args.n, "--vlm": args.vlm, "--base-url": args.base_url, "--segmenter": args.segmenter,
                  "--replan-every": args.replan_every, "--vlm-opt": args.vlm_opt or None}
     given = [k for k, v in soak_only.items() if v is not None]
     if given and args.what != "soak":
-        raise VlmplanError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for 'vlmplan bench soak'")
+        raise VlmplanError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for 'vlmplan bench soak'"
+                           + (" (--vlm and --segmenter also for robustness)" if {"--vlm", "--segmenter"} & set(given)
+                              else ""))
     if args.what == "soak":
         return _soak(args)
     if args.what == "builtins":
@@ -432,6 +440,33 @@ def _bench(args) -> int:
     if args.scene or args.samples or args.out:
         raise VlmplanError("--scene, --samples and --out are for 'vlmplan bench builtins | soak | calls | vlm | plan'")
     print(bench.run(args.what))
+    return 0
+
+
+def _robustness(args) -> int:
+    from . import atomic
+    from .experiments import bench_robustness as rb
+    from .preflight import check_output_file
+    from .segment import make_segmenter
+    from .vlm import make_vlm
+
+    other = {"--n": args.n, "--base-url": args.base_url, "--replan-every": args.replan_every,
+             "--vlm-opt": args.vlm_opt or None, "--latency": args.latency}
+    given = [k for k, v in other.items() if v is not None]
+    if given:
+        raise VlmplanError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} not for 'vlmplan bench robustness'")
+    vlms = args.vlm or list(rb.DEFAULT_VLMS)
+    for v in vlms:  # unknown specs and segmenters: one line each, before any plan
+        make_vlm(v)
+    if args.segmenter:
+        make_segmenter(args.segmenter)
+    if args.out:
+        check_output_file(args.out, "--out")
+    rows = rb.run_robustness(args.scene, args.seeds or 3, vlms, args.segmenter, n_samples=args.samples or 250,
+                             progress=sys.stderr.isatty())
+    if args.out:
+        atomic.write_text(args.out, rb.to_csv(rows))
+    print(rb.format_table(rows))
     return 0
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -23,6 +24,9 @@ from .scene import Scene
 from .segment import SALIENCY_THRESHOLD, Segmenter, best_view, default_segmenter_spec, make_segmenter
 from .task import POI, Task
 from .vlm import VLM, Judgement, JudgeMode, JudgeQuery
+
+EvidencePolicy = Literal["combined", "single"]
+EVIDENCE_POLICIES: tuple[str, ...] = ("combined", "single")
 
 
 @dataclass(frozen=True)
@@ -53,8 +57,11 @@ class PerceiveConfig:
     """Judge-confirmed views a POI needs before its located box is trusted by the verifier."""
     lazy: bool = True
     """With ``gate``: judge only the prospects the route would visit, re-routing after each
-    rejection (vlmplan.verify); the route is optimal over the same candidates as judging every
-    node. False: judge every gated node (the eager pass)."""
+    rejection (vlmplan.verify). With a judge whose answers are consistent (the oracle) and
+    ``evidence='single'``, the route is optimal over the same candidates as judging every node;
+    with a fallible judge no such claim holds (the two passes ask different nodes, and their
+    answers differ), and 'combined' routes over the viewpoints the evidence accepts. False: judge
+    every gated node (the eager pass, one answer per node: the 'single' policy)."""
     speculate: int = 8
     """Lazy rounds: most nodes judged per round. Besides the route's unverified visits, an 'in
     front' POI the judge has turned down r times also has its next r open prospects (the likeliest, then
@@ -65,6 +72,22 @@ class PerceiveConfig:
     """Lazy rounds, 'in front' POIs: the judge's answers narrow down where the object's front can
     be (vlmplan.front_belief); a direction is ruled out once this many answers contradict it,
     and prospects no remaining direction puts in front are not asked. 0: off."""
+    evidence: EvidencePolicy = "combined"
+    """Lazy rounds: how answers decide. 'combined': a viewpoint serves a POI when the evidence
+    model (vlmplan.evidence: its own answer, nearby answers, saliency, the located box's geometry)
+    reaches ``min_confidence``, recomputed every round, so nothing is ruled out for good.
+    'single': the paper's and vlmplan's earlier policy, one yes accepts and one no rejects for
+    good (kept as an ablation)."""
+    min_confidence: float = 0.95
+    """'combined': the confidence a visited viewpoint needs (vlmplan.evidence)."""
+    evidence_budget: int = 8
+    """'combined': judge answers per POI. Once spent, a POI with accepted viewpoints asks no more;
+    one whose judge said yes somewhere but never confidently goes ahead with its most confident
+    viewpoint, marked low-confidence; one with only noes keeps searching while refinement rounds
+    last, and then goes ahead the same way."""
+    judge_rates: str | None = None
+    """'combined': a winrate.json (``vlmplan winrate``) whose measured rates replace Table I's
+    for the judges it lists."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,6 +111,12 @@ class Candidate:
     judgement: Judgement
     keyframe: np.ndarray | None = None
     """(H, W, 3) uint8 best view, if kept."""
+    confidence: float | None = None
+    """P(it serves the POI) from the evidence model (vlmplan.evidence), None under the 'single'
+    policy and the eager pass."""
+    low_confidence: bool = False
+    """The evidence budget ran out before any viewpoint reached ``min_confidence``: this is the
+    most confident one, not a confident one."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -305,14 +334,17 @@ def check_position(scene: Scene, position, poi: POI, vlm: VLM, segmenter: Segmen
 
 def check_pois(scene: Scene, position, pois, vlm: VLM, segmenter: Segmenter | None = None,
                config: PerceiveConfig = PerceiveConfig(), request: str | None = None,
-               located=None) -> tuple[bool, list[np.ndarray | None]]:
+               located=None, evidence=None, indices=None) -> tuple[bool, list[np.ndarray | None]]:
     """Is ``position`` (3,) a candidate for every POI of ``pois`` (the paper's indicator)? One
     rendering of the six views and at most one judge call for all of them (``config.mode``).
 
     With ``config.gate`` (and a segmenter that works on images alone) the segmenter runs first
     and a POI it does not find salient fails without a call; with ``config.verify`` and
     ``located`` (per POI, a located Box or None) a POI whose relation cannot hold with respect
-    to its located box fails without a call. Returns (ok, per POI the camera target or None).
+    to its located box fails without a call. With ``evidence`` (vlmplan.evidence.EvidenceState
+    of lazy verification; ``indices``: each POI's index in the task) the judge's yes is not
+    enough: the position's confidence, from that yes and everything asked before, must reach
+    ``evidence.min_confidence``. Returns (ok, per POI the camera target or None).
     """
     segmenter = make_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec))
     pois = list(pois)
@@ -326,6 +358,9 @@ def check_pois(scene: Scene, position, pois, vlm: VLM, segmenter: Segmenter | No
             box = located[j] if located is not None and config.verify else None
             if box is not None and not relation_possible(position, box, p.relation, config.verify_slack)[0]:
                 return False, [None] * len(pois)
+            if evidence is not None and indices is not None and \
+                    evidence.confidence_at(indices[j], position, True, seg.saliency) < evidence.min_confidence:
+                return False, [None] * len(pois)  # even a yes would not be enough: no call
             pre[j] = (vi, seg)
     answers = vlm.judge(views, pois, request, scene=scene if vlm.needs_scene else None, mode=config.mode)
     targets: list[np.ndarray | None] = []
@@ -334,6 +369,9 @@ def check_pois(scene: Scene, position, pois, vlm: VLM, segmenter: Segmenter | No
             return False, [None] * len(pois)
         vi, seg = pre[j] if j in pre else best_view(segmenter, views, p.name, scene, jd)
         if not is_candidate(jd, seg, config.saliency_threshold):
+            return False, [None] * len(pois)
+        if evidence is not None and indices is not None and \
+                evidence.confidence_at(indices[j], position, True, seg.saliency) < evidence.min_confidence:
             return False, [None] * len(pois)
         targets.append(mask_target(views[vi], seg))
     return True, targets

@@ -124,9 +124,11 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
                              distinct_viewpoints=config.one_viewpoint_per_poi)
     if (note := route_warning(rt.solution)) is not None:  # e.g. lns beyond the dp's reach
         warnings.append(note)
+    warnings += confidence_warnings(rt, config.perceive)
     with _timed(timings, "smooth"):
         sm = smooth_route(scene, rt, task, vlm, roadmap.margin, config.smooth, config.perceive, segmenter,
-                          request=request, located=perception.located)
+                          request=request, located=perception.located,
+                          evidence=perception.extra.get("evidence_state"))
     tcfg = config.trajopt
     tcfg = dataclasses.replace(
         tcfg, vehicle=choose_vehicle(scene, config.vehicle) if tcfg.vehicle is None else tcfg.vehicle,
@@ -164,6 +166,14 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         out.metrics["clip_per_poi"] = per_poi
         out.metrics["clip"] = float(np.nanmean(list(per_poi.values()))) if per_poi else None
     return out
+
+
+def confidence_warnings(route, config) -> list[str]:
+    """One line per visit the evidence budget left below ``min_confidence`` (vlmplan.evidence)."""
+    return [f"low confidence: {c.poi!r} is visited at the most confident viewpoint the judge was asked about "
+            f"(confidence {c.confidence:.2f} < min_confidence {config.min_confidence:g}) after the evidence budget "
+            f"of {config.evidence_budget} calls ran out; check it, or give the judge more budget"
+            for c in route.visits if getattr(c, "low_confidence", False) and c.confidence is not None]
 
 
 def _slowed(tres, scale: float):

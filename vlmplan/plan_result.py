@@ -84,9 +84,12 @@ class Plan:
                         "pois": [self.task.pois[i].name for i in serves],
                         "look_at": look[0] if look else None, "look_at_per_poi": look,
                         "dwell_s": float(dwell[w]) if w < len(dwell) else 0.0})
+        chosen = {c.poi_index: c for c in self.route.visits}
         visits = sorted(({"poi": p.name, "t": float(self.visit_times[p.name]),
                           "position": self.visit_positions[i].tolist(),
-                          "direction": self.visit_directions[i].tolist(), "relation": p.relation}
+                          "direction": self.visit_directions[i].tolist(), "relation": p.relation,
+                          "confidence": getattr(chosen.get(i), "confidence", None),
+                          "low_confidence": bool(getattr(chosen.get(i), "low_confidence", False))}
                          for i, p in enumerate(self.task.pois)), key=lambda v: v["t"])
         metrics = {k: v for k, v in self.metrics.items() if k != "vlm"}
         return jsonable({

@@ -116,13 +116,15 @@ def simplify(scene: Scene, positions: np.ndarray, is_poi: np.ndarray, margin: fl
 def smooth_route(scene: Scene, route: Route, task: Task, vlm: VLM, margin: float,
                  config: SmoothConfig = SmoothConfig(), perceive_config: PerceiveConfig = PerceiveConfig(),
                  segmenter: Segmenter | None = None, request: str | None = None, progress: bool = False,
-                 located=None) -> Smoothed:
+                 located=None, evidence=None) -> Smoothed:
     """Simplify, then smooth with the judge as the constraint checker (module docstring).
 
     located: per POI of the task, the box perception located (Perception.located) or None;
     with ``perceive_config.verify`` a move where a POI's relation cannot hold with respect to
     it is refused without a judge call (see vlmplan.perceive.check_pois). A position already
-    checked for the same POIs is not checked again (the answer is remembered).
+    checked for the same POIs is not checked again (the answer is remembered). evidence: the
+    vlmplan.evidence.EvidenceState of lazy verification ('combined'), or None; with it a POI
+    waypoint moves only where its confidence reaches min_confidence, not on one yes.
     """
     col = collider(scene)
     positions = route.positions.copy()
@@ -159,7 +161,7 @@ def smooth_route(scene: Scene, route: Route, task: Task, vlm: VLM, margin: float
                     if np.linalg.norm(new - positions[w]) < tol:
                         break
                     ok, found = _try_move(scene, col, positions, w, new, pois[w], task, vlm, margin,
-                                          perceive_config, segmenter, request, located, memo)
+                                          perceive_config, segmenter, request, located, memo, evidence)
                     if ok:
                         positions[w] = new
                         if pois[w]:
@@ -177,7 +179,7 @@ def smooth_route(scene: Scene, route: Route, task: Task, vlm: VLM, margin: float
 
 
 def _try_move(scene, col, positions, w, new, serves, task: Task, vlm, margin, pcfg, segmenter, request,
-              located=None, memo=None):
+              located=None, memo=None, evidence=None):
     a, b = positions[w - 1], positions[w + 1]
     if not col.segments_free(np.stack([a, new]), np.stack([new, b]), margin).all():
         return False, None
@@ -188,7 +190,8 @@ def _try_move(scene, col, positions, w, new, serves, task: Task, vlm, margin, pc
     if memo is not None and key in memo:
         return memo[key]
     boxes = [located[i] if located is not None and i < len(located) else None for i in serves]
-    ok, tgts = check_pois(scene, new, [task.pois[i] for i in serves], vlm, segmenter, pcfg, request, boxes)
+    ok, tgts = check_pois(scene, new, [task.pois[i] for i in serves], vlm, segmenter, pcfg, request, boxes,
+                          evidence, list(serves))
     out = (True, dict(zip(serves, tgts))) if ok else (False, None)
     if memo is not None:
         memo[key] = out

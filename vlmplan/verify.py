@@ -19,10 +19,22 @@ of its candidates. Then, instead of asking the judge about every prospect:
    (vlmplan.front_belief), and prospects no possible front puts in front are not asked;
 4. repeat until every visit of the route is a verified candidate.
 
-The final route is optimal over the prospects and uses only verified candidates, so it is an
-optimal route over the candidates the eager pass (every node judged) would have found: the same
-length, for a fraction of the calls (beyond the dynamic program's reach, 14 POIs, the route
-solver is LNS and "optimal" holds within the gap it reports; vlmplan.route). A POI left without prospects gets refinement nodes as in
+With ``evidence='single'`` (one yes accepts, one no rejects for good) and a judge whose answers
+are consistent (the oracle), the final route is optimal over the prospects and uses only verified
+candidates, so it is an optimal route over the candidates the eager pass (every node judged)
+would have found: the same length, for a fraction of the calls (beyond the dynamic program's
+reach, 14 POIs, the route solver is LNS and "optimal" holds within the gap it reports;
+vlmplan.route). A fallible judge breaks that claim (the passes ask different nodes and get
+different mistakes), and nothing here promises it then.
+
+With ``evidence='combined'`` (the default) no answer decides alone: every round recomputes each
+prospect's confidence from all the evidence so far (vlmplan.evidence: its own answer, the
+answers nearby as correlated evidence, saliency, and the located box's geometry or the front
+belief), a visit must be a viewpoint the judge said yes to with confidence at least
+``min_confidence``, and what an early box or answer ruled out comes back when the evidence
+changes. A POI whose judge said yes somewhere but never confidently, once it has had
+``evidence_budget`` answers, goes ahead with its most confident viewpoint, marked
+low-confidence (plan.json, the warnings); one with accepted viewpoints stops asking then. A POI left without prospects gets refinement nodes as in
 :func:`vlmplan.perceive.refine` (around its located box, else near where the segmenter saw it).
 The ``vlm-box`` segmenter needs the judge's boxes, so it cannot run first: :func:`perceive_and_route`
 then falls back to the eager pass. Uses no annotations beyond the judge's and segmenter's answers.
@@ -36,6 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import NoCandidates
+from .evidence import (EvidenceConfig, EvidenceState, JudgeReliability, PoiEvidence, answer_log_odds, confidence,
+                       geometry_log_odds, judge_reliability, prior_log_odds, saliency_log_odds)
 from .front_belief import FrontBelief
 from .locate import PointPool, mask_points, mask_target, relation_possible, relation_viewpoints
 from .perceive import Candidate, Perception, PerceiveConfig, perceive_roadmap, refine
@@ -80,6 +94,25 @@ class _Book:
         self.faces = np.zeros(scene.n_faces, bool)
         self.stage_calls: list[int] = []
         self.nodes = np.zeros((0, 3))
+        self.combined = config.evidence == "combined"
+        """The evidence model decides (vlmplan.evidence); else one answer does ('single')."""
+        self.evidence = [PoiEvidence(p.relation) for p in task.pois]
+        self.reliability: JudgeReliability | None = None
+        """The judge's error rates (set by perceive_and_route for 'combined')."""
+        self.model = EvidenceConfig()
+        self.length_m = 1.0
+        """Correlation length of answers in space, metres (EvidenceConfig.correlation_length_frac
+        of the roadmap spacing)."""
+        self.asks = [0] * k
+        """Judge answers per POI (the evidence budget)."""
+        self.closed: set[int] = set()
+        """POIs whose budget is spent with accepted viewpoints: no more prospects are asked."""
+        self.low_confidence: set[int] = set()
+        """POIs that went ahead with their most confident viewpoint once the budget ran out."""
+        self.conf: list[dict[int, float]] = [{} for _ in range(k)]
+        """Per POI, node -> confidence, as of the last :meth:`weigh`."""
+        self.judgements: dict[tuple[int, int], Judgement] = {}
+        """(node, POI) -> the judge's answer there."""
 
     def segment_nodes(self, roadmap: Roadmap) -> None:
         """Render and segment the nodes not seen yet; record the prospects."""
@@ -106,7 +139,11 @@ class _Book:
         return self.pool.boxes()[j] if self.confirmed[j] >= self.config.verify_min_views else None
 
     def prune(self) -> None:
-        """The verifier: drop prospects where the relation cannot hold for the located box."""
+        """The verifier: drop prospects where the relation cannot hold for the located box
+        ('single': for good); 'combined': :meth:`weigh` instead."""
+        if self.combined:
+            self.weigh()
+            return
         if not self.config.verify:
             return
         for j, p in enumerate(self.task.pois):
@@ -119,8 +156,56 @@ class _Book:
                 ok &= self.fronts[j].possible(self.nodes[open_], box)
             self.rejected[j].update(i for i, keep in zip(open_, ok) if not keep)
 
+    def weigh(self) -> None:
+        """'combined': every prospect's confidence from all the evidence so far (vlmplan.evidence),
+        and from it, afresh each round, which prospects are accepted (asked, said yes, at
+        ``min_confidence``), which are out for this round (asked and short of it, or not asked and
+        already below the prior's odds by more than an exclusion) and which stay open to ask."""
+        cfg, model = self.config, self.model
+        floor = prior_log_odds(model) - 0.5 * model.exclusion_llr
+        for j, p in enumerate(self.task.pois):
+            if j in self.low_confidence:
+                continue  # the budget is spent: the plan goes ahead with the viewpoint chosen then
+            nodes = np.array(sorted(self.prospects[j]), int)
+            if not len(nodes):
+                continue
+            own, near = answer_log_odds(nodes, self.nodes, self.evidence[j], self.reliability, self.length_m, model)
+            box = self.located(j) if cfg.verify else None
+            geo = geometry_log_odds(self.nodes[nodes], p.relation, box, cfg.verify_slack, self.fronts[j], model)
+            sal = saliency_log_odds(self.sal[nodes, j], cfg.saliency_threshold, model)
+            total = prior_log_odds(model) + own + near + geo + sal
+            conf = confidence(total)
+            self.conf[j] = {int(n): float(c) for n, c in zip(nodes, conf)}
+            answers = self.evidence[j].answers
+            accepted = {int(n) for n, c in zip(nodes, conf) if answers.get(int(n)) and c >= cfg.min_confidence}
+            out = {int(n) for n, t in zip(nodes, total) if (int(n) in answers and int(n) not in accepted)
+                   or (int(n) not in answers and t < floor)}
+            self.verified[j] = {i: self._candidate(j, i, self.conf[j][i]) for i in sorted(accepted)}
+            self.rejected[j] = out
+
+    def _candidate(self, j: int, i: int, conf: float | None, low: bool = False) -> Candidate:
+        pr, p = self.prospects[j][i], self.task.pois[j]
+        jd = self.judgements.get((i, j)) or Judgement(p.name, True, True, "prospect, not yet verified")
+        return Candidate(p.name, j, i, self.nodes[i].copy(), pr.view, pr.saliency, pr.centroid, pr.target, jd,
+                         pr.keyframe, conf, low)
+
+    def settle(self, j: int) -> bool:
+        """'combined', once POI j's evidence budget is spent with nothing at ``min_confidence``:
+        go ahead with its most confident asked viewpoint, marked low-confidence. False when the
+        judge was never asked about it (nothing to go ahead with)."""
+        asked = [i for i in self.evidence[j].answers if i in self.prospects[j]]
+        if not asked:
+            return False
+        best = max(asked, key=lambda i: (self.conf[j].get(i, 0.0), bool(self.evidence[j].answers[i]), -i))
+        self.low_confidence.add(j)
+        self.verified[j] = {best: self._candidate(j, best, self.conf[j].get(best), low=True)}
+        self.rejected[j] = set(self.prospects[j]) - {best}
+        return True
+
     def open_candidates(self, j: int) -> list[Candidate]:
         """Verified candidates and unrejected prospects of POI j, in node order."""
+        if j in self.low_confidence or j in self.closed:  # the budget is spent
+            return list(self.verified[j].values())
         out = []
         p = self.task.pois[j]
         for i in sorted(self.prospects[j]):
@@ -174,6 +259,7 @@ class _Book:
     def verify(self, vlm: VLM, nodes: list[int], request: str | None, progress=None) -> None:
         """One judge call per node for every POI it is an open prospect of."""
         ask = {i: [j for j in range(len(self.task.pois)) if i in self.prospects[j]
+                   and j not in self.low_confidence and j not in self.closed
                    and i not in self.verified[j] and i not in self.rejected[j]] for i in nodes}
         ask = {i: js for i, js in ask.items() if js}
         if not ask:
@@ -189,11 +275,18 @@ class _Book:
                 self.asked[i, j] = True
                 self.visible[i, j], self.rel[i, j] = jd.visible, jd.relation_ok
                 pr = self.prospects[j][i]
+                self.judgements[i, j] = jd
+                self.asks[j] += 1
                 if jd.visible:
                     self.pool.add(j, pr.points)
                     self.confirmed[j] += 1
                     if self.fronts[j] is not None:
                         self.fronts[j].observe(self.nodes[i], jd.relation_ok)
+                if self.combined:  # weighed with everything else at the next round (weigh)
+                    self.evidence[j].add(i, jd.yes)
+                    if not jd.yes:
+                        self.judged_no[j] += 1
+                    continue
                 if jd.yes:  # the prospect is salient, so this is the paper's indicator
                     self.verified[j][i] = Candidate(self.task.pois[j].name, j, i, self.nodes[i].copy(), pr.view,
                                                     pr.saliency, pr.centroid, pr.target, jd, pr.keyframe)
@@ -201,13 +294,31 @@ class _Book:
                     self.rejected[j].add(i)
                     self.judged_no[j] += 1
 
+    def state(self) -> EvidenceState | None:
+        """'combined': what was learnt, for judging smoothing's moves (vlmplan.evidence)."""
+        if not self.combined or self.reliability is None:
+            return None
+        keys = [np.array(sorted(e.answers), int) for e in self.evidence]
+        return EvidenceState(self.reliability, self.model, self.length_m, self.config.min_confidence,
+                             self.config.verify_slack, self.config.saliency_threshold,
+                             tuple(p.relation for p in self.task.pois),
+                             tuple(self.nodes[k] if len(k) else np.zeros((0, 3)) for k in keys),
+                             tuple(np.array([self.evidence[j].answers[int(i)] for i in k], bool)
+                                   for j, k in enumerate(keys)),
+                             tuple(self.located(j) for j in range(len(self.task.pois))), tuple(self.fronts))
+
     def perception(self, calls: int, seconds: float, final: bool) -> Perception:
         cands = tuple(tuple(self.verified[j][i] for i in sorted(self.verified[j])) if final
                       else tuple(self.open_candidates(j)) for j in range(len(self.task.pois)))
         return Perception(self.task, cands, self.visible.copy(), self.rel.copy(), self.sal.copy(), calls, seconds,
                           self.config.mode, {"asked": self.asked.copy(), "lazy": True,
                                              "prospects": [len(p) for p in self.prospects],
-                                             "stage_calls": list(self.stage_calls)},
+                                             "stage_calls": list(self.stage_calls),
+                                             "evidence": self.config.evidence,
+                                             "judge_rates": None if self.reliability is None
+                                             else self.reliability.to_dict(),
+                                             "low_confidence": sorted(self.low_confidence),
+                                             "answers_per_poi": list(self.asks)},
                           self.pool.boxes(), tuple(self.pool.points), self.faces.copy())
 
 
@@ -255,16 +366,31 @@ def perceive_and_route(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, con
     calls0 = vlm.usage.calls
     rng = np.random.default_rng(seed)
     book = _Book(scene, task, segmenter, config, roadmap.config.seed)
+    if book.combined:
+        book.reliability = judge_reliability(getattr(vlm, "backend_id", vlm.spec), config.judge_rates)
+        book.length_m = book.model.correlation_length_frac * roadmap.spacing
     book.segment_nodes(roadmap)
     refined, n0 = [0] * len(task.pois), roadmap.n  # refinement rounds spent on each POI
     for _ in range(max_rounds):
         book.prune()
+        if book.combined:  # a POI whose budget is spent: its accepted viewpoints, else its most confident one
+            for j in range(len(task.pois)):
+                if j not in book.low_confidence and book.asks[j] >= config.evidence_budget:
+                    if book.verified[j]:
+                        book.closed.add(j)
+                    elif any(book.evidence[j].answers.values()):  # a yes short of confident: go ahead
+                        book.settle(j)  # (only noes so far: keep searching, as refinement allows)
         missing = [j for j in range(len(task.pois)) if not book.open_candidates(j)]
         if missing:
             spent = [j for j in missing if refined[j] >= refine_rounds]
+            if book.combined:
+                spent = [j for j in spent if not book.settle(j)]
             if spent:
                 p = task.pois[spent[0]]
                 raise NoCandidates(p.name, p.relation, roadmap.n)
+            missing = [j for j in missing if j not in book.low_confidence]
+            if not missing:
+                continue
             pts = _refine_nodes(scene, roadmap, book, missing, max(refined[j] for j in missing), rng)
             for j in missing:
                 refined[j] += 1
@@ -285,4 +411,5 @@ def perceive_and_route(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, con
         raise RuntimeError("lazy verification did not settle")
     perception = book.perception(vlm.usage.calls - calls0, time.perf_counter() - t0, final=True)
     perception.extra["refined_nodes"] = int(roadmap.n - n0)
+    perception.extra["evidence_state"] = book.state()
     return roadmap, perception, build_route(scene, roadmap, perception, **route_kw)

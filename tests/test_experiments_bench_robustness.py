@@ -1,0 +1,40 @@
+"""`vlmplan bench robustness` (vlmplan.experiments.bench_robustness): refusals count as failures,
+both policies run side by side, and the table says what its judges are."""
+
+from __future__ import annotations
+
+import pytest
+
+from vlmplan.errors import VlmplanError
+from vlmplan.experiments.bench_robustness import RobustRow, format_table, run_robustness, summarise, to_csv
+
+
+def _row(policy, planned, pois, served, calls=10):
+    return RobustRow("sim:x", "ground-truth", policy, "lab", 0, 0, planned, pois, served, 0, calls, 3, 1.0,
+                     "" if planned else "NoCandidates: ...")
+
+
+def test_refused_plans_count_as_failures_and_out_of_the_call_means():
+    rows = [_row("combined", True, 2, 2, 10), _row("combined", False, 2, 0), _row("single", True, 2, 1, 4)]
+    s = {x["policy"]: x for x in summarise(rows)}
+    assert s["combined"]["refused"] == 1 and s["combined"]["pois"] == 4 and s["combined"]["served"] == 0.5
+    assert s["combined"]["calls"] == 10.0  # the refused run's calls are not a planned run's
+    assert s["single"]["served"] == 0.5 and s["single"]["refused"] == 0
+    text = format_table(rows)
+    assert "| sim:x | ground-truth | combined | 2 | 1 | 4 | 50.0% |" in text and "not models" in text
+    assert to_csv(rows).splitlines()[0].startswith("judge,segmenter,policy,scene")
+
+
+def test_a_small_sweep_grades_both_policies(tmp_path):
+    rows = run_robustness(["lab"], seeds=1, vlms=["sim:gpt-4o"], n_samples=150, render_size=48, progress=False)
+    from vlmplan.scenes import load_scene
+
+    assert [r.policy for r in rows] == ["combined", "single"] * len(load_scene("lab").requests)
+    for r in rows:
+        assert r.planned and 0 <= r.served <= r.pois and r.calls > 0, r
+    assert all(r.low_confidence == 0 for r in rows if r.policy == "single")
+
+
+def test_an_unknown_policy_is_one_line():
+    with pytest.raises(VlmplanError, match="valid: combined, single"):
+        run_robustness(["lab"], seeds=1, policies=("maybe",), progress=False)

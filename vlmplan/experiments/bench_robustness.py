@@ -1,0 +1,140 @@
+"""`vlmplan bench robustness`: does the plan stay right when the judge is wrong?
+
+For every built-in request (or those of ``--scene``), every seed and every judge, one plan under
+each evidence policy (``combined``, the evidence model of vlmplan.evidence, and ``single``, one
+answer decides), then per POI, from the scene's annotations (vlmplan.metrics.ground_truth_visits,
+the paper's IV-A definitions): is it **served**, i.e. does its relation hold at the visit and does
+the flown keyframe see it. A refused plan counts: each of its POIs is a failure, and the table
+has a column of refusals. A POI that does not resolve to an annotated object is a failure too.
+
+The judges are simulated (``sim:*``: the oracle with errors calibrated to Table I) or the oracle:
+these are figures of the planner under a stand-in's errors, never a model's. The default
+configuration is small (250 roadmap samples, 96-pixel views) so the sweep runs in minutes on two
+cores; ``n_samples`` and ``render_size`` change it.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+POLICIES = ("combined", "single")
+DEFAULT_VLMS = ("sim:qwen2.5-vl-7b", "sim:gpt-4o")
+
+
+@dataclass(frozen=True)
+class RobustRow:
+    """One plan."""
+
+    judge: str
+    segmenter: str
+    policy: str
+    scene: str
+    request: int
+    seed: int
+    planned: bool
+    pois: int
+    served: int
+    """POIs whose relation holds at the visit and that the keyframe sees (ground truth)."""
+    low_confidence: int
+    """POIs visited at a viewpoint short of min_confidence (the budget ran out)."""
+    calls: int
+    rounds: int
+    seconds: float
+    error: str = ""
+
+
+def served_pois(plan) -> int:
+    """POIs of a finished plan that are seen from their visit in their relation (ground truth;
+    unresolved names and undefined relations count as not served)."""
+    return sum(1 for g in plan.ground_truth if g.get("seen") and g.get("relation_ok"))
+
+
+def run_robustness(scenes: Sequence[str] | None = None, seeds: int = 3, vlms: Sequence[str] = DEFAULT_VLMS,
+                   segmenter: str | None = None, policies: Sequence[str] = POLICIES, n_samples: int = 250,
+                   render_size: int = 96, progress: bool = True) -> list[RobustRow]:
+    """Plan every request x seed x judge x policy and grade it (module docstring)."""
+    from ..perceive import EVIDENCE_POLICIES
+    from ..pipeline import PlanConfig, plan
+    from ..progress import tqdm
+    from ..scenes import load_scene, scene_names
+    from ..errors import VlmplanError
+
+    for p in policies:
+        if p not in EVIDENCE_POLICIES:
+            raise VlmplanError(f"unknown evidence policy {p!r}; valid: {', '.join(EVIDENCE_POLICIES)}")
+    names = list(scenes or scene_names())
+    jobs = [(v, pol, n, i, s) for v in vlms for n in names for i in range(len(load_scene(n).requests))
+            for s in range(seeds) for pol in policies]
+    rows: list[RobustRow] = []
+    for v, pol, name, i, s in tqdm(jobs, desc="robustness plans", disable=not progress):
+        scene = load_scene(name)
+        cfg = PlanConfig.from_dict({"roadmap": {"n_samples": int(n_samples)},
+                                    "perceive": {"render_size": int(render_size), "evidence": pol}})
+        n_pois = 0
+        t0 = time.perf_counter()
+        try:
+            p = plan(scene, scene.requests[i], vlm=v, config=cfg, seed=s, progress=False, segmenter=segmenter)
+        except VlmplanError as e:  # a refusal is a row (its POIs failures), and the sweep goes on
+            from ..vlm.rules import parse_request
+
+            try:
+                n_pois = len(parse_request(scene.requests[i], [(a, o.name) for o in scene.objects
+                                                                for a in o.names]).pois)
+            except VlmplanError:
+                n_pois = 0
+            rows.append(RobustRow(v, segmenter or "", pol, name, i, s, False, n_pois, 0, 0, 0, 0,
+                                  time.perf_counter() - t0, f"{type(e).__name__}: {e}"))
+            continue
+        visits = p.to_dict()["visits"]
+        rows.append(RobustRow(v, p.segmenter, pol, name, i, s, True, len(p.task.pois), served_pois(p),
+                              sum(1 for x in visits if x.get("low_confidence")), p.metrics["vlm"]["calls"],
+                              p.metrics["vlm"]["rounds"], time.perf_counter() - t0))
+    return rows
+
+
+def summarise(rows: Sequence[RobustRow]) -> list[dict]:
+    """Per (judge, segmenter, policy): plans, planned, refused, POIs, served (fraction of all POIs,
+    refused plans' included), low-confidence POIs, mean calls and rounds over planned runs."""
+    out = []
+    keys = list(dict.fromkeys((r.judge, r.segmenter, r.policy) for r in rows))
+    for judge, seg, pol in keys:
+        mine = [r for r in rows if (r.judge, r.segmenter, r.policy) == (judge, seg, pol)]
+        ok = [r for r in mine if r.planned]
+        pois = sum(r.pois for r in mine)
+        out.append({"judge": judge, "segmenter": seg or "(the judge's default)", "policy": pol, "plans": len(mine),
+                    "planned": len(ok), "refused": len(mine) - len(ok), "pois": pois,
+                    "served": sum(r.served for r in mine) / pois if pois else float("nan"),
+                    "low_confidence": sum(r.low_confidence for r in ok),
+                    "calls": float(np.mean([r.calls for r in ok])) if ok else float("nan"),
+                    "rounds": float(np.mean([r.rounds for r in ok])) if ok else float("nan")})
+    return out
+
+
+def format_table(rows: Sequence[RobustRow]) -> str:
+    """The summary as markdown, each judge's policies side by side, then a note on what it is."""
+    lines = ["| judge | segmenter | policy | plans | refused | POIs | served | low-confidence POIs | "
+             "mean judge calls | mean rounds |", "|" + "---|" * 10]
+    for s in summarise(rows):
+        lines.append(f"| {s['judge']} | {s['segmenter']} | {s['policy']} | {s['plans']} | {s['refused']} | "
+                     f"{s['pois']} | {100 * s['served']:.1f}% | {s['low_confidence']} | {s['calls']:.1f} | "
+                     f"{s['rounds']:.1f} |")
+    lines += ["", "served: relation holds at the visit and the keyframe sees the POI, graded with the scene's "
+              "annotations; refused plans' POIs count as not served. Judges are the oracle or simulated "
+              "(sim:*, Table I error rates): stand-ins, not models."]
+    return "\n".join(lines)
+
+
+def to_csv(rows: Sequence[RobustRow]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    names = [f.name for f in fields(RobustRow)]
+    w.writerow(names)
+    for r in rows:
+        w.writerow([getattr(r, n) for n in names])
+    return buf.getvalue()
