@@ -221,3 +221,28 @@ def test_a_route_not_proven_optimal_says_so_in_plan_json(files, tmp_path, monkey
     assert plan.route.solution.method == "lns" and not plan.route.solution.optimal
     data = json.loads((plan.save(tmp_path / "lns", html=False) / "plan.json").read_text())
     assert [w for w in data["warnings"] if w.startswith("route")] == ["route not proven optimal (lns, no lower bound)"]
+
+
+def test_a_real_judge_gets_the_scene_s_names_only_when_asked(files):
+    """pipeline.extract_task: the scene's annotated names reach a real judge's extraction prompt only
+    with scene_hint=True (vlmplan plan --scene-hint); ground-truth judges read them by design."""
+    from vlmplan.pipeline import extract_task
+    from vlmplan.vlm import PromptedVLM
+
+    class Recording(PromptedVLM):
+        spec = "fake:recording"
+
+        def __init__(self):
+            super().__init__()
+            self.texts = []
+
+        def complete(self, prompt):
+            self.texts.append(prompt.text)
+            return '```json\n{"ordered": [{"name": "crate", "relation": "over"}], "unordered": []}\n```', {}
+
+    scene = vp.load_scene(files[0])
+    for hint in (False, True):
+        judge = Recording()
+        task = extract_task(judge, "fly over the crate", None, scene, scene_hint=hint)
+        assert task.pois[0].name == "crate"
+        assert ("Known objects in this scene" in judge.texts[0]) is hint

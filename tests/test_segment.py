@@ -23,7 +23,7 @@ def test_specs_make_their_segmenters():
     assert isinstance(make_segmenter("vlm-box"), VlmBoxSegmenter)
     seg = VlmBoxSegmenter()
     assert make_segmenter(seg) is seg
-    assert {s.split(":")[0] for s in available_segmenters()} == {"ground-truth", "groundedsam", "vlm-box"}
+    assert {s.split(":")[0] for s in available_segmenters()} == {"ground-truth", "groundedsam", "vlm-box", "sim"}
 
 
 @pytest.mark.parametrize("spec", ["", "sam", "ground-truth:x", "vlm-box:1", "grounded-sam"])
@@ -32,9 +32,9 @@ def test_unknown_spec_names_the_choices(spec):
         make_segmenter(spec)
 
 
-def test_ground_truth_judges_default_to_ground_truth(empty_cache):
+def test_ground_truth_judges_default_to_ground_truth_or_its_simulated_mistakes(empty_cache):
     assert default_segmenter_spec("oracle") == "ground-truth"
-    assert default_segmenter_spec("sim:gpt-4o") == "ground-truth"
+    assert default_segmenter_spec("sim:gpt-4o") == "sim"  # a simulated world as unkind as a real one
 
 
 @pytest.mark.parametrize("judge", ["openai:gpt-4o", "hf:/models/qwen", "replay:run/transcript.jsonl"])

@@ -79,12 +79,15 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--vlm-opt", action="append", default=[], metavar="KEY=VALUE",
                     help="backend option, repeatable (e.g. dtype=bfloat16, concurrency=4, max_pixels=401408)")
     pl.add_argument("--segmenter", help="segmenter spec: ground-truth (annotated scenes), groundedsam[:DINO_DIR,SAM_DIR], "
-                    "vlm-box (default: ground-truth for oracle/sim judges, groundedsam for real ones)")
+                    "vlm-box, sim (ground truth with a real segmenter's mistakes; default: ground-truth for the oracle, "
+                    "sim for sim: judges, groundedsam for real ones)")
     pl.add_argument("--on-parse-failure", choices=("no", "raise"), default=None,
                     help="a judge reply that never parses: count it as 'no' and go on (default) or stop")
     pl.add_argument("--one-viewpoint-per-poi", action="store_true",
                     help="give every POI its own viewpoint (by default a waypoint may serve several and the flight turns there)")
     pl.add_argument("--no-cache", action="store_true", help="do not cache VLM replies on disk")
+    pl.add_argument("--scene-hint", action="store_true", help="tell a real judge the scene's annotated object "
+                    "names when it extracts the task (off by default: annotations never reach a real judge unasked)")
     pl.add_argument("--out", default="out/plan", help="output directory (default out/plan)")
     pl.add_argument("--seed", type=_seed, default=0, help=f"random seed, 0 to {MAX_SEED}")
     pl.add_argument("--config", help="a PlanConfig file (JSON or YAML), e.g. {roadmap: {n_samples: 400}}")
@@ -296,7 +299,7 @@ def _plan(args) -> int:
     from .pipeline import PlanConfig, load_config, plan
     from .preflight import check_judge, check_output_folder
     from .scenes import load_scene
-    from .segment import default_segmenter_spec, make_segmenter
+    from .segment import default_segmenter_spec, seeded_segmenter
     from .task import check_request, load_task
     from .vlm import make_vlm
 
@@ -331,11 +334,11 @@ def _plan(args) -> int:
         vlm = make_vlm(args.vlm, cache=False if args.no_cache else None, **opts)
     except (TypeError, ValueError) as e:
         raise VlmError(f"{args.vlm}: bad option value ({_one_line(e)}); see --vlm-opt in docs/backends.md") from None
-    segmenter = make_segmenter(args.segmenter or default_segmenter_spec(vlm.spec))
+    segmenter = seeded_segmenter(args.segmenter or default_segmenter_spec(vlm.spec), args.seed)
     segmenter.check_scene(scene)
     check_judge(vlm)  # the cache can be written; the server answers, takes the key and serves the model
     p = plan(scene, request=request, task=task, vlm=vlm, config=config, seed=args.seed, segmenter=segmenter,
-             progress=sys.stderr.isatty())
+             progress=sys.stderr.isatty(), scene_hint=args.scene_hint)
     p.save(out)
     print(_summary(p, out, time.perf_counter() - t0))
     return 0

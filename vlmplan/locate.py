@@ -56,26 +56,68 @@ def locate(points: np.ndarray, trim: float = 0.01, min_points: int = 20) -> Box 
     return Box(np.stack([lo, np.maximum(hi, lo + 1e-3)]))
 
 
+def locate_robust(points: np.ndarray, view_ids: np.ndarray, min_support: float = 0.2, radius_frac: float = 0.1,
+                  max_queries: int = 3000, min_points: int = 20) -> Box | None:
+    """The located box of mask points (m, 3) from several views (``view_ids`` (m,)), keeping only
+    points that other views corroborate: a point counts when, within ``radius_frac`` of the
+    points' 10-90% box diagonal, it has points of at least ``max(1, min_support x (views - 1))``
+    other views. A mask that bleeds onto the background or the ground, or one of the wrong
+    object, is one view's: its stray points have no support and drop out, while the object's
+    surface, seen from several sides, keeps its own. With fewer than three views there is no
+    vote and this is :func:`locate`."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    v = np.asarray(view_ids).reshape(-1)
+    n_views = len(np.unique(v))
+    if n_views < 3 or len(p) < min_points:
+        return locate(p, min_points=min_points)
+    lo, hi = np.quantile(p, 0.1, axis=0), np.quantile(p, 0.9, axis=0)
+    r = max(radius_frac * float(np.linalg.norm(hi - lo)), 1e-3)
+    need = max(1, int(np.ceil(min_support * (n_views - 1))))
+    rng = np.random.default_rng(len(p))
+    q = rng.choice(len(p), max_queries, replace=False) if len(p) > max_queries else np.arange(len(p))
+    near = cKDTree(p).query_ball_point(p[q], r)
+    support = np.array([len(np.setdiff1d(np.unique(v[nb]), [v[i]])) for i, nb in zip(q, near)])
+    kept = p[q[support >= need]]
+    box = locate(kept, min_points=min_points)
+    return box if box is not None else locate(p, min_points=min_points)
+
+
 class PointPool:
-    """Per-POI accumulation of mask points (bounded memory: a seeded reservoir per POI)."""
+    """Per-POI accumulation of mask points, each group added at once counted as one view
+    (bounded memory: a seeded reservoir per POI); :meth:`boxes` locates robustly
+    (:func:`locate_robust`)."""
 
     def __init__(self, k: int, capacity: int = 20_000, seed: int = 0):
         self.points = [np.zeros((0, 3)) for _ in range(k)]
+        self.view_ids = [np.zeros(0, int) for _ in range(k)]
+        """Per POI, (m,) the view each point came from (the order of :meth:`add` calls)."""
         self.seen = [0] * k
+        self.views = [0] * k
         self.capacity = capacity
         self.rng = np.random.default_rng(seed)
+        self._boxes: list = [None] * k
+        self._fresh = [False] * k
 
     def add(self, j: int, pts: np.ndarray) -> None:
+        """Add one view's mask points (m, 3) for POI j."""
         if len(pts) == 0:
             return
+        self._fresh[j] = False
         self.seen[j] += len(pts)
         both = np.concatenate([self.points[j], pts])
+        ids = np.concatenate([self.view_ids[j], np.full(len(pts), self.views[j])])
+        self.views[j] += 1
         if len(both) > self.capacity:
-            both = both[self.rng.choice(len(both), self.capacity, replace=False)]
-        self.points[j] = both
+            keep = self.rng.choice(len(both), self.capacity, replace=False)
+            both, ids = both[keep], ids[keep]
+        self.points[j], self.view_ids[j] = both, ids
 
     def boxes(self) -> tuple[Box | None, ...]:
-        return tuple(locate(p) for p in self.points)
+        """Per POI, its robust located box or None (each recomputed only after new points)."""
+        for j, (p, v) in enumerate(zip(self.points, self.view_ids)):
+            if not self._fresh[j]:
+                self._boxes[j], self._fresh[j] = locate_robust(p, v), True
+        return tuple(self._boxes)
 
 
 def free_region_points(scene, box: Box, relation: str, n: int, margin: float, rng: np.random.Generator,

@@ -81,10 +81,11 @@ class PerceiveConfig:
     min_confidence: float = 0.95
     """'combined': the confidence a visited viewpoint needs (vlmplan.evidence)."""
     evidence_budget: int = 8
-    """'combined': judge answers per POI. Once spent, a POI with accepted viewpoints asks no more;
-    one whose judge said yes somewhere but never confidently goes ahead with its most confident
-    viewpoint, marked low-confidence; one with only noes keeps searching while refinement rounds
-    last, and then goes ahead the same way."""
+    """'combined': judge answers per POI. Once spent, a POI whose judge said yes somewhere but
+    never confidently goes ahead with its most confident viewpoint, marked low-confidence; one
+    with only noes keeps searching while refinement rounds last, and then goes ahead the same way.
+    A POI with accepted viewpoints stops looking for cheaper ones after three times the budget
+    (vlmplan.verify.CLOSE_AFTER)."""
     judge_rates: str | None = None
     """'combined': a winrate.json (``vlmplan winrate``) whose measured rates replace Table I's
     for the judges it lists."""

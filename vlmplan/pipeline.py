@@ -30,7 +30,7 @@ from .render import VIEW_DIRS
 from .route import build_route, route_warning
 from .scene import Scene
 from .scenes import load_scene
-from .segment import Segmenter, default_segmenter_spec, make_segmenter
+from .segment import Segmenter, default_segmenter_spec, seeded_segmenter
 from .smooth import smooth_route
 from .task import Task, check_request
 from .trajopt import optimize_with_dwells
@@ -58,16 +58,22 @@ def make_judge(vlm: VLM | str, seed: int = 0, **vlm_options) -> VLM:
     return make_vlm(vlm, **opts)
 
 
-def extract_task(vlm: VLM, request: str | None, task: Task | None, scene: Scene) -> Task:
+def extract_task(vlm: VLM, request: str | None, task: Task | None, scene: Scene, scene_hint: bool = False) -> Task:
     """The task: given, or extracted from the request by the judge; checked against what the judge
-    can answer (a ground-truth judge needs every POI annotated) before any work."""
+    can answer (a ground-truth judge needs every POI annotated) before any work.
+
+    scene_hint: also tell a real judge the scene's annotated object names (the extraction
+    prompt's "Known objects"). Off by default: annotations reach a real judge only when the user
+    asks (``plan(..., scene_hint=True)``, ``vlmplan plan --scene-hint``). Ground-truth judges read
+    the annotations by design and always get them."""
     if task is None and request is None:
         raise TaskError("give a request (text) or a task")
     if request is not None:
         request = check_request(request)
     if task is None:
         extra = {"scene": scene} if vlm.needs_scene else {}
-        task = vlm.extract(request, scene_hint=list(scene.object_names), **extra)
+        hint = list(scene.object_names) if (vlm.needs_scene or scene_hint) else None
+        task = vlm.extract(request, scene_hint=hint, **extra)
     check = getattr(vlm, "check_task", None)
     if check is not None:
         check(task, scene)
@@ -76,7 +82,7 @@ def extract_task(vlm: VLM, request: str | None, task: Task | None, scene: Scene)
 
 def plan(scene: Scene | str, request: str | None = None, task: Task | None = None, vlm: VLM | str = "oracle",
          config: PlanConfig = PlanConfig(), seed: int = 0, progress: bool = True,
-         segmenter: Segmenter | str | None = None, select=None, **vlm_options) -> Plan:
+         segmenter: Segmenter | str | None = None, select=None, scene_hint: bool = False, **vlm_options) -> Plan:
     """Plan an inspection flight for ``request`` (or a ready ``task``) in ``scene``.
 
     vlm: a backend spec or instance (vlmplan.vlm); vlm_options go to make_vlm. segmenter: a spec
@@ -86,19 +92,21 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
     select: optional ``select(scene, perception) -> perception`` applied after Stage I, before
     routing; the planner never sets it (evaluation baselines do, e.g. vlmplan.eval.baselines'
     oracle-waypoints, which keeps one ground-truth viewpoint per POI as a user would choose).
+    scene_hint: give a real judge the scene's annotated object names for extraction (off: see
+    :func:`extract_task`).
     """
     timings: dict[str, float] = {}
     seed = check_seed(seed)
     scene = load_scene(scene) if isinstance(scene, str) else scene
     vlm = make_judge(vlm, seed, **vlm_options)
-    segmenter = make_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec))
+    segmenter = seeded_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec), seed)
     segmenter.check_scene(scene)
     config = dataclasses.replace(config, roadmap=dataclasses.replace(config.roadmap, seed=seed))
     start = resolve_position(scene, config.start, "start")
     end = resolve_position(scene, config.end, "end")
     warnings: list[str] = []
     with _timed(timings, "extract"):
-        task = extract_task(vlm, request, task, scene)
+        task = extract_task(vlm, request, task, scene, scene_hint)
     with _timed(timings, "roadmap"):
         roadmap = build_roadmap(scene, config.roadmap)
     if config.perceive.lazy and config.perceive.gate and select is None:

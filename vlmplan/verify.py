@@ -62,6 +62,12 @@ from .task import Task
 from .vlm import VLM, Judgement, JudgeQuery
 
 
+CLOSE_AFTER = 3
+"""'combined': a POI with accepted viewpoints stops asking about cheaper prospects after this many
+times ``PerceiveConfig.evidence_budget`` answers (a bound on what an unlucky judge can spend; the
+oracle's lazy search rarely reaches it, so its routes stay those of the 'single' policy)."""
+
+
 @dataclass(frozen=True, eq=False)
 class _Prospect:
     node: int
@@ -106,7 +112,7 @@ class _Book:
         self.asks = [0] * k
         """Judge answers per POI (the evidence budget)."""
         self.closed: set[int] = set()
-        """POIs whose budget is spent with accepted viewpoints: no more prospects are asked."""
+        """POIs with accepted viewpoints and CLOSE_AFTER x the budget spent: no more prospects are asked."""
         self.low_confidence: set[int] = set()
         """POIs that went ahead with their most confident viewpoint once the budget ran out."""
         self.conf: list[dict[int, float]] = [{} for _ in range(k)]
@@ -160,9 +166,10 @@ class _Book:
         """'combined': every prospect's confidence from all the evidence so far (vlmplan.evidence),
         and from it, afresh each round, which prospects are accepted (asked, said yes, at
         ``min_confidence``), which are out for this round (asked and short of it, or not asked and
-        already below the prior's odds by more than an exclusion) and which stay open to ask."""
+        with log-odds below the prior's by more than ``geometry_llr``: worse than a located box
+        that says no, i.e. ruled out by geometry or by 'no's nearby) and which stay open to ask."""
         cfg, model = self.config, self.model
-        floor = prior_log_odds(model) - 0.5 * model.exclusion_llr
+        floor = prior_log_odds(model) - model.geometry_llr  # below: worse than the located box saying no
         for j, p in enumerate(self.task.pois):
             if j in self.low_confidence:
                 continue  # the budget is spent: the plan goes ahead with the viewpoint chosen then
@@ -375,11 +382,13 @@ def perceive_and_route(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, con
         book.prune()
         if book.combined:  # a POI whose budget is spent: its accepted viewpoints, else its most confident one
             for j in range(len(task.pois)):
-                if j not in book.low_confidence and book.asks[j] >= config.evidence_budget:
-                    if book.verified[j]:
-                        book.closed.add(j)
-                    elif any(book.evidence[j].answers.values()):  # a yes short of confident: go ahead
-                        book.settle(j)  # (only noes so far: keep searching, as refinement allows)
+                if j in book.low_confidence or j in book.closed:
+                    continue
+                if book.verified[j] and book.asks[j] >= CLOSE_AFTER * config.evidence_budget:
+                    book.closed.add(j)  # confident viewpoints, and still cheaper ones asked: enough
+                elif (not book.verified[j] and book.asks[j] >= config.evidence_budget
+                      and any(book.evidence[j].answers.values())):  # a yes short of confident: go ahead
+                    book.settle(j)  # (only noes so far: keep searching, as refinement allows)
         missing = [j for j in range(len(task.pois)) if not book.open_candidates(j)]
         if missing:
             spent = [j for j in missing if refined[j] >= refine_rounds]

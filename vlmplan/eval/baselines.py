@@ -90,10 +90,10 @@ def stage_one(scene, spec: RunSpec, config):
     from ..perceive import perceive_roadmap, refine
     from ..pipeline import extract_task
     from ..prm import build_roadmap
-    from ..segment import default_segmenter_spec, make_segmenter
+    from ..segment import default_segmenter_spec, seeded_segmenter
 
     vlm = judge_for(spec)
-    segmenter = make_segmenter(spec.segmenter or default_segmenter_spec(vlm.spec))
+    segmenter = seeded_segmenter(spec.segmenter or default_segmenter_spec(vlm.spec), spec.seed)
     config = dataclasses.replace(config, roadmap=dataclasses.replace(config.roadmap, seed=spec.seed))
     task = extract_task(vlm, spec.request, task_of(spec), scene)
     roadmap = build_roadmap(scene, config.roadmap)

@@ -34,7 +34,8 @@ def extraction_check(scene, vlm, requests: Sequence) -> dict:
     correct, failures = 0, []
     for r in requests:
         try:
-            got = vlm.extract(r.text, scene_hint=list(scene.object_names), **extra)
+            # never the scene's names for a real judge: that would grade the hint, not the model
+            got = vlm.extract(r.text, scene_hint=list(scene.object_names) if vlm.needs_scene else None, **extra)
         except VlmplanError as e:
             failures.append({"text": r.text, "error": str(e).splitlines()[0]})
             continue

@@ -2,13 +2,16 @@
 
 =================================  ===========================================================
 ``ground-truth``                   the renderer's object-id buffer; annotated scenes only
-                                   (default for the ``oracle`` and ``sim:`` judges)
+                                   (default for the ``oracle`` judge)
 ``groundedsam[:DINO_DIR,SAM_DIR]`` GroundingDINO + SAM through transformers, from the given
                                    directories or, without them, the local model cache
                                    (default for ``openai:``, ``hf:`` and ``replay:`` judges
                                    when its weights are found)
 ``vlm-box``                        the judge's own box per visible POI, cut to the nearest
                                    surface with the depth buffer (works with any prompted judge)
+``sim``                            ground-truth masks with a real segmenter's mistakes at stated
+                                   rates (bleeding, the wrong object, masks for absent POIs);
+                                   annotated scenes only (default for the ``sim:`` judges)
 =================================  ===========================================================
 
 A real judge never silently gets ground truth: :func:`default_segmenter_spec` picks
@@ -29,6 +32,7 @@ _REGISTRY: dict[str, str] = {
     "ground-truth": "vlmplan.segment.ground_truth:GroundTruthSegmenter",
     "groundedsam": "vlmplan.segment.groundedsam:GroundedSAMSegmenter",
     "vlm-box": "vlmplan.segment.vlm_box:VlmBoxSegmenter",
+    "sim": "vlmplan.segment.simulated:SimulatedSegmenter",
 }
 GROUND_TRUTH_JUDGES = ("oracle", "sim")
 """Judge prefixes that answer from annotations, and so default to the ground-truth segmenter."""
@@ -38,7 +42,7 @@ SAM_REPOS = ("facebook/sam-vit-base", "facebook/sam-vit-large", "facebook/sam-vi
 
 def available_segmenters() -> list[str]:
     """Spec forms that make_segmenter accepts."""
-    return ["ground-truth", "groundedsam", "groundedsam:DINO_DIR,SAM_DIR", "vlm-box"]
+    return ["ground-truth", "groundedsam", "groundedsam:DINO_DIR,SAM_DIR", "vlm-box", "sim"]
 
 
 def _hub_cache() -> Path:
@@ -71,9 +75,12 @@ def find_groundedsam_weights() -> tuple[Path, Path] | None:
 
 
 def default_segmenter_spec(vlm_spec: str) -> str:
-    """The segmenter a judge gets when none is chosen: ground truth for the ground-truth judges,
-    GroundedSAM (when its weights are on disk) for every real judge, else a one-line error."""
+    """The segmenter a judge gets when none is chosen: ground truth for the oracle, the simulated
+    segmenter (ground truth with a real one's mistakes) for the simulated judges, GroundedSAM
+    (when its weights are on disk) for every real judge, else a one-line error."""
     prefix = str(vlm_spec).partition(":")[0]
+    if prefix == "sim":
+        return "sim"
     if prefix in GROUND_TRUTH_JUDGES:
         return "ground-truth"
     if find_groundedsam_weights() is not None:
@@ -111,5 +118,13 @@ def make_segmenter(spec: str | Segmenter | None, **options) -> Segmenter:
     return factory(dirs[0], dirs[1], **options)
 
 
-__all__ = ["SALIENCY_THRESHOLD", "Segmentation", "Segmenter", "best_view", "segmentation_from_mask",
+def seeded_segmenter(spec: str | Segmenter, seed: int = 0) -> Segmenter:
+    """:func:`make_segmenter`, with a run's seed for the ``sim`` segmenter (its mistakes are drawn
+    per seed, like the sim judges' errors); other specs and instances as make_segmenter makes them."""
+    if isinstance(spec, str) and spec.strip() == "sim":
+        return make_segmenter(spec, seed=int(seed))
+    return make_segmenter(spec)
+
+
+__all__ = ["SALIENCY_THRESHOLD", "seeded_segmenter", "Segmentation", "Segmenter", "best_view", "segmentation_from_mask",
            "available_segmenters", "make_segmenter", "default_segmenter_spec", "find_groundedsam_weights"]

@@ -34,7 +34,7 @@ class GroundTruthSegmenter:
         """A one-line error for a scene this segmenter cannot serve (no annotated objects)."""
         if scene is None or not scene.objects:
             name = getattr(scene, "name", "?")
-            raise SegmenterError(f"the ground-truth segmenter needs annotated objects and scene {name!r} has none; "
+            raise SegmenterError(f"the {self.spec} segmenter needs annotated objects and scene {name!r} has none; "
                                  "choose --segmenter groundedsam[:DINO_DIR,SAM_DIR] or vlm-box")
 
     def segment(self, view, poi_name: str, scene=None, judgement=None, view_index: int | None = None) -> Segmentation:
