@@ -38,3 +38,18 @@ def test_a_small_sweep_grades_both_policies(tmp_path):
 def test_an_unknown_policy_is_one_line():
     with pytest.raises(VlmplanError, match="valid: combined, single"):
         run_robustness(["lab"], seeds=1, policies=("maybe",), progress=False)
+
+
+def test_a_refused_plan_is_counted_under_its_judge_s_segmenter(monkeypatch):
+    """A refusal is a row of the same (judge, segmenter, policy) group as the plans that went ahead."""
+    import vlmplan.pipeline as pipeline
+    from vlmplan.errors import NoCandidates
+
+    def refuse(*a, **k):
+        raise NoCandidates("logo", "in_front", 10)
+
+    monkeypatch.setattr(pipeline, "plan", refuse)
+    rows = run_robustness(["lab"], seeds=1, vlms=["sim:gpt-4o"], policies=("combined",), progress=False)
+    assert rows and all(not r.planned and r.segmenter == "sim" and r.pois > 0 for r in rows)
+    s = summarise(rows)
+    assert len(s) == 1 and s[0]["refused"] == len(rows) and s[0]["served"] == 0.0

@@ -64,6 +64,7 @@ def run_robustness(scenes: Sequence[str] | None = None, seeds: int = 3, vlms: Se
     from ..progress import tqdm
     from ..scenes import load_scene, scene_names
     from ..errors import VlmplanError
+    from ..segment import default_segmenter_spec
 
     for p in policies:
         if p not in EVIDENCE_POLICIES:
@@ -88,7 +89,7 @@ def run_robustness(scenes: Sequence[str] | None = None, seeds: int = 3, vlms: Se
                                                                 for a in o.names]).pois)
             except VlmplanError:
                 n_pois = 0
-            rows.append(RobustRow(v, segmenter or "", pol, name, i, s, False, n_pois, 0, 0, 0, 0,
+            rows.append(RobustRow(v, segmenter or default_segmenter_spec(v), pol, name, i, s, False, n_pois, 0, 0, 0, 0,
                                   time.perf_counter() - t0, f"{type(e).__name__}: {e}"))
             continue
         visits = p.to_dict()["visits"]
@@ -107,7 +108,7 @@ def summarise(rows: Sequence[RobustRow]) -> list[dict]:
         mine = [r for r in rows if (r.judge, r.segmenter, r.policy) == (judge, seg, pol)]
         ok = [r for r in mine if r.planned]
         pois = sum(r.pois for r in mine)
-        out.append({"judge": judge, "segmenter": seg or "(the judge's default)", "policy": pol, "plans": len(mine),
+        out.append({"judge": judge, "segmenter": seg, "policy": pol, "plans": len(mine),
                     "planned": len(ok), "refused": len(mine) - len(ok), "pois": pois,
                     "served": sum(r.served for r in mine) / pois if pois else float("nan"),
                     "low_confidence": sum(r.low_confidence for r in ok),
