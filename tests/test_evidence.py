@@ -100,7 +100,17 @@ def test_neighbours_together_count_at_most_the_cap(answers, length):
     for k, a in enumerate(answers, start=1):
         ev.add(k, a)
     _, near = answer_log_odds(np.array([0]), pos, ev, rel, length, cfg)
-    assert abs(near[0]) <= cfg.neighbour_cap * abs(rel.llr("around", True)) + 1e-9
+    assert abs(near[0]) <= cfg.neighbour_cap * min(abs(rel.llr("around", True)), cfg.neighbour_llr_max) + 1e-9
+
+
+def test_a_perfect_neighbour_says_only_so_much():
+    """The oracle's 'no' next door lowers a viewpoint's log-odds by at most neighbour_llr_max x rho."""
+    cfg = EvidenceConfig()
+    ev = PoiEvidence("in_front")
+    ev.add(1, False)
+    _, near = answer_log_odds(np.array([0]), np.array([[0.0, 0, 0], [0.01, 0, 0]]), ev, judge_reliability("oracle"),
+                              1.0, cfg)
+    assert -cfg.neighbour_llr_max * cfg.neighbour_weight - 1e-9 <= near[0] < 0
 
 
 @settings(max_examples=60, deadline=None)

@@ -15,8 +15,10 @@ each an assumption written down here and in docs/ground_truth.md:
    always, the sim judges by construction), so only one answer per viewpoint counts.
 3. **Answers nearby**, correlated: their truths and their errors are alike in space, so a
    neighbour's answer counts with weight ``rho exp(-d^2 / 2 l^2)`` (``d`` its distance, ``l`` the
-   correlation length), and all neighbours together count as at most ``neighbour_cap``
-   independent answers (the weights are scaled down when their sum exceeds it).
+   correlation length) and at most ``neighbour_llr_max`` in log-odds (the truth changes from
+   place to place, so even a perfect answer says only so much about the next viewpoint), and all
+   neighbours together count as at most ``neighbour_cap`` answers (the weights are scaled down
+   when their sum exceeds it).
 4. **Saliency** ``s`` of the best view: ``saliency_llr * (s - threshold) / (1 - threshold)``.
 5. **Geometry**, where geometry can decide (over, inside, around, and the range every relation
    needs, which is all of 'arbitrary') and the POI has a located box
@@ -163,6 +165,10 @@ class EvidenceConfig:
     once; a near neighbour at most this much)."""
     neighbour_cap: float = 1.0
     """All neighbours' answers together count as at most this many independent answers."""
+    neighbour_llr_max: float = 1.0
+    """A neighbour's answer says at most this much (log-odds) about another viewpoint, however
+    reliable the judge: the truth itself changes from place to place (a perfect 'no' beside a
+    door says little about the viewpoint in front of it)."""
     saliency_llr: float = 1.0
     """Log-odds of a best-view saliency of 1 (0 at the threshold)."""
     geometry_llr: float = 2.0
@@ -209,7 +215,7 @@ def answer_log_odds(nodes: np.ndarray, positions: np.ndarray, ev: PoiEvidence, r
     w[nodes[:, None] == asked[None, :]] = 0.0
     total = w.sum(axis=1, keepdims=True)
     w = np.where(total > config.neighbour_cap, w * config.neighbour_cap / np.maximum(total, 1e-12), w)
-    near = w @ llr
+    near = w @ np.clip(llr, -config.neighbour_llr_max, config.neighbour_llr_max)
     return own, near
 
 
