@@ -123,6 +123,16 @@ def compare(scene, ref: dict) -> list[str]:
     return bad
 
 
+def perturbed(scene, rel: float, seed: int = 0):
+    """``scene`` with every vertex coordinate scaled by 1 +- ``rel`` (random sign per coordinate):
+    more than another CPU's last bits change."""
+    import dataclasses
+
+    rng = np.random.default_rng(seed)
+    return dataclasses.replace(scene, vertices=scene.vertices * (1 + rel * rng.choice([-1.0, 1.0],
+                                                                                      size=scene.vertices.shape)))
+
+
 def reference_path(name: str) -> Path:
     return REF_DIR / f"{name}.json"
 

@@ -7,7 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from scene_reference import compare, load_reference, reference_path
+from scene_reference import compare, load_reference, perturbed, reference_path
 
 from vlmplan import scenes
 from vlmplan.scenes import load_scene
@@ -51,21 +51,13 @@ def test_builtin_scene_matches_its_reference(name):
     assert not compare(load_scene(name), load_reference(name))
 
 
-def _perturbed(scene, rel: float, seed: int = 0):
-    """``scene`` with every vertex coordinate moved by a relative ``rel`` (random sign): more
-    than another CPU changes."""
-    rng = np.random.default_rng(seed)
-    v = scene.vertices * (1 + rel * rng.choice([-1.0, 1.0], size=scene.vertices.shape))
-    return dataclasses.replace(scene, vertices=v)
-
-
 def test_the_check_tolerates_last_bits_and_catches_real_changes():
     """1e-9 relative on every vertex (far beyond another CPU's last bits) passes; a 1 mm move of
     one object, one face recoloured by 3 levels, or a face dropped does not."""
     scene = load_scene("harbor")
     ref = load_reference("harbor")
-    assert not np.array_equal(_perturbed(scene, 1e-9).vertices, scene.vertices)
-    assert not compare(_perturbed(scene, 1e-9), ref)
+    assert not np.array_equal(perturbed(scene, 1e-9).vertices, scene.vertices)
+    assert not compare(perturbed(scene, 1e-9), ref)
     moved = scene.vertices.copy()
     moved[np.unique(scene.faces[scene.object("boat").face_ids])] += [0.0, 0.0, 0.001]  # metres
     assert any("vertices" in w for w in compare(dataclasses.replace(scene, vertices=moved), ref))

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from scene_reference import compare, load_reference  # noqa: E402
+from scene_reference import compare, load_reference, perturbed  # noqa: E402
 
 import vlmplan as vp
 from vlmplan.errors import ReplayMiss
@@ -29,13 +29,6 @@ from vlmplan.testing import OracleServer
 from vlmplan.vlm.cache import write_transcript
 
 CONFIG = vp.PlanConfig.from_dict(dict(roadmap={"n_samples": 250}, perceive={"render_size": 64}))
-
-
-def perturbed(scene, rel: float, seed: int = 0):
-    """``scene`` with every vertex coordinate scaled by 1 +- ``rel`` (random sign per coordinate)."""
-    rng = np.random.default_rng(seed)
-    return dataclasses.replace(scene, vertices=scene.vertices * (1 + rel * rng.choice([-1.0, 1.0],
-                                                                                      size=scene.vertices.shape)))
 
 
 @pytest.fixture(scope="module")
