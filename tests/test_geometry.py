@@ -367,7 +367,10 @@ def test_first_hit_matches_exact_ray_casting(u, d, scale):
         if tri[i] < 0:  # embree missed: only allowed on an edge of the exact hit's triangle
             assert on_triangle(face[mine][k], loc[mine][k], edge_tol=1e-5), (o[i], d[i])
             continue
-        assert t[i] == pytest.approx(dist[k], rel=1e-6, abs=1e-6)
+        # the same distance, in metres, to float32 precision: Open3D casts in float32, so a hit
+        # point carries ~1e-7 of the coordinates' size (a last-bits bound, not bit equality)
+        span = 1.0 + np.linalg.norm(o[i]) + dist[k] * np.linalg.norm(d[i])
+        assert abs(t[i] - dist[k]) * np.linalg.norm(d[i]) <= 1e-5 * span, (o[i], d[i], t[i], dist[k])
         # the same triangle, or (on a shared edge) a neighbour that also holds the hit point
         assert tri[i] == face[mine][k] or on_triangle(tri[i], o[i] + t[i] * d[i]), (o[i], d[i])
 
