@@ -136,12 +136,36 @@ def test_a_yes_never_lowers_confidence(answers, where):
 
 def test_geometry_says_where_the_relation_can_hold():
     box = Box(np.array([[0.0, 0, 0], [2.0, 2, 2]]))
-    pts = np.array([[1.0, 1, 4], [1.0, 2.6, 4], [1.0, 1, -3]])  # above; beside and above; far below
+    pts = np.array([[1.0, 1, 4], [1.0, 2.6, 4], [1.0, 1, -3]])  # well above; beside and above; far below
     g = geometry_log_odds(pts, "over", box, slack=0.5)
     cfg = EvidenceConfig()
     assert g.tolist() == [cfg.geometry_llr, -cfg.geometry_llr, -cfg.exclusion_llr]
     assert geometry_log_odds(pts, "over", None, 0.5).tolist() == [0.0, 0.0, 0.0]
     assert geometry_log_odds(pts, "in_front", box, 0.5).tolist() == [0.0, 0.0, 0.0]  # no front belief
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(["over", "inside", "around", "arbitrary"]), st.floats(0.0, 1.0), st.floats(0.0, 1.0))
+def test_geometry_grows_from_the_boundary_inward(relation, a, b):
+    """Where the relation holds for the located box, the term is 0 at the boundary, full a boundary
+    width inside, and never smaller deeper in (the cheapest viewpoints sit at the edge)."""
+    from vlmplan.relations import relation_margin
+
+    box = Box(np.array([[0.0, 0, 0], [2.0, 2, 2]]))
+    cfg = EvidenceConfig()
+    rng = np.random.default_rng(int(1000 * a) + int(7 * b))
+    pts = box.center + rng.normal(0, 4, (200, 3))
+    holds = relation_holds(pts, box, relation)
+    pts = pts[holds]
+    if len(pts) < 2:
+        return
+    g = geometry_log_odds(pts, relation, box, 0.5, config=cfg)
+    m = relation_margin(pts, box, relation)
+    assert np.all((g >= 0) & (g <= cfg.geometry_llr))
+    order = np.argsort(m)
+    assert np.all(np.diff(g[order]) >= -1e-12)  # monotone in the margin
+    deep = m >= cfg.boundary_frac * box.radius
+    assert np.allclose(g[deep], cfg.geometry_llr)
 
 
 # ---- a judge that lies where it is cheap ------------------------------------------------------------
@@ -211,17 +235,17 @@ def test_the_plan_avoids_every_false_yes_near_the_route(toy_scene):
 
 
 def test_an_unreachable_confidence_goes_ahead_marked_and_warned(toy_scene):
-    """An 80% judge cannot reach 0.999 (its strongest evidence sums to less): once each POI's
+    """An 80% judge cannot reach 0.9999 (its strongest evidence sums to less): once each POI's
     budget is spent the plan goes ahead with the most confident viewpoints, and plan.json and the
     warnings say which."""
     import vlmplan as vp
 
     cfg = vp.PlanConfig.from_dict({"roadmap": {"n_samples": 200}, "perceive": {"render_size": SIZE,
-                                   "min_confidence": 0.999, "evidence_budget": 3}, "smooth": {"smooth": False}})
+                                   "min_confidence": 0.9999, "evidence_budget": 3}, "smooth": {"smooth": False}})
     plan = vp.plan(toy_scene, task=Task((POI("boat", "over"),), (POI("buoy"),)), vlm=Liar({}), segmenter="ground-truth",
                    config=cfg, progress=False)
     visits = plan.to_dict()["visits"]
-    assert all(v["low_confidence"] and 0.0 < v["confidence"] < 0.999 for v in visits)
+    assert all(v["low_confidence"] and 0.0 < v["confidence"] < 0.9999 for v in visits)
     assert sum("low confidence" in w for w in plan.warnings) == len(visits) == 2
     for g in plan.ground_truth:  # the most confident viewpoints of a judge that never lies are right
         assert g["seen"] and g["relation_ok"], g

@@ -86,3 +86,30 @@ def test_one_wrong_no_does_not_rule_out_the_front_with_two_votes():
         plus_x = int(np.argmax(belief.directions() @ np.array([1.0, 0.0, 0.0])))
         belief.observe(true.center + (15.0, 0.0, 0.0), False)  # a judge's mistake if the front is +x
         assert bool(belief.alive(true)[plus_x]) is kept
+
+
+def test_likely_fronts_are_kept_directions_spread_over_what_is_left():
+    true = Box(np.array([[-3.0, -3.0, 0.0], [3.0, 3.0, 4.0]]), np.array([1.0, 0.0, 0.0]))
+    belief = FrontBelief()
+    assert belief.likely_fronts(true) is None  # no answer yet: nothing to aim at
+    for p in np.concatenate([_ring(true, np.arange(60, 301, 10), d) for d in (20, 30)]):
+        belief.observe(p, bool(relation_holds(p[None], true, "in_front")[0]))
+    fronts = belief.likely_fronts(true, k=8)
+    assert 1 < len(fronts) <= 8
+    np.testing.assert_allclose(np.linalg.norm(fronts, axis=1), 1.0)
+    kept = belief.directions()[belief.alive(true)]
+    assert all(np.min(np.linalg.norm(kept - f, axis=1)) < 1e-12 for f in fronts)  # only kept directions
+    assert np.degrees(np.arccos(fronts @ true.front)).max() < 90  # none behind, where every answer said no
+    assert np.degrees(np.arccos(fronts @ true.front)).min() < 20  # and the true front among them
+
+
+def test_viewpoints_aimed_at_likely_fronts_are_in_front_of_one_of_them():
+    from vlmplan.relations import sample_region
+
+    box = Box(np.array([[-1.0, -1.0, 0.0], [1.0, 1.0, 2.0]]))
+    sides = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    pts = sample_region(box, "in_front", 60, np.random.default_rng(0), sides=sides)
+    ok = np.zeros(len(pts), bool)
+    for f in sides:
+        ok |= relation_holds(pts, Box(box.bounds, f), "in_front")
+    assert ok.all()

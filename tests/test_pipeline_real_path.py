@@ -17,6 +17,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from plan_scene import SMALL, build_yard  # noqa: E402
 
 import vlmplan as vp
+from vlmplan.errors import NoCandidates
 from vlmplan.relations import Box, relation_holds
 from vlmplan.scenes import load_scene, save_scene
 from vlmplan.testing import OracleServer
@@ -119,3 +120,74 @@ def test_tiny_groundedsam_runs_the_real_path(tmp_path):
     assert plan.trajopt.certified and len(plan.targets) == 1
     data = vp.load_plan(plan.save(tmp_path / "out", html=False, figures=False))
     assert data["segmenter"] == "groundedsam" and data["vlm"]["segmenter"] == "groundedsam"
+
+
+@pytest.fixture(scope="module")
+def tiny_groundedsam(tmp_path_factory):
+    pytest.importorskip("torch")
+    pytest.importorskip("transformers")
+    try:
+        from tests.tiny_models import make_tiny_grounding_dino, make_tiny_sam
+    except ImportError:
+        from tiny_models import make_tiny_grounding_dino, make_tiny_sam
+    tmp = tmp_path_factory.mktemp("tiny_gsam")
+    return (make_tiny_grounding_dino(tmp / "gd"), make_tiny_sam(tmp / "sam"),
+            make_tiny_sam(tmp / "sam_all", whole_image=True))
+
+
+DEFAULT_PATH = {"roadmap": {"n_samples": 30, "spacing_frac": 0.2}, "perceive": {"render_size": 48}}
+"""The default configuration (gated, lazy, refinement, the evidence model, the 0.5 saliency
+threshold, the flown check) on a small roadmap: tiny models are slow per view."""
+
+
+@pytest.mark.usefixtures("torch_one_thread")
+def test_tiny_groundedsam_on_the_default_path_refuses_what_it_never_sees(tiny_groundedsam, tmp_path):
+    """Random weights at the default thresholds find nothing above the saliency threshold in any
+    view: with the segmenter first (gating), no node is a prospect, refinement has nowhere to look,
+    and the plan stops with NoCandidates before the judge is asked once."""
+    from vlmplan.segment.groundedsam import GroundedSAMSegmenter
+
+    dino, sam, _ = tiny_groundedsam
+    seg = GroundedSAMSegmenter(dino, sam, device="cpu")
+    cfg = vp.PlanConfig.from_dict(DEFAULT_PATH)
+    assert cfg.perceive.gate and cfg.perceive.lazy and cfg.refine_rounds > 0 and cfg.perceive.saliency_threshold == 0.5
+    scan = load_scene(_glb(tmp_path)[0])
+    with OracleServer(YARD) as server, server.watching():
+        with pytest.raises(NoCandidates, match="'crate'"):
+            vp.plan(scan, task=vp.Task((vp.POI("crate", "over"),)), vlm="openai:oracle-stand-in",
+                    base_url=server.base_url, api_key="k", segmenter=seg, config=cfg, cache=False, progress=False)
+        assert server.requests == []
+
+
+@pytest.mark.usefixtures("torch_one_thread")
+def test_tiny_groundedsam_on_the_default_path_plans_and_marks_an_absent_poi(tiny_groundedsam, tmp_path):
+    """A SAM that answers every box with the whole image (saliency 1 everywhere): every node is a
+    prospect of every POI, so the judge decides. The tower is planned around the tower (graded with
+    the twin); the helicopter, in no view, gets a 'no' wherever it is asked: after three evidence
+    budgets of noes the plan goes ahead with its most confident viewpoint, marked low-confidence and
+    warned that the judge never said yes, rather than asking at every node."""
+    from vlmplan.segment.groundedsam import GroundedSAMSegmenter
+    from vlmplan.verify import CLOSE_AFTER
+
+    dino, _, sam_all = tiny_groundedsam
+    seg = GroundedSAMSegmenter(dino, sam_all, box_threshold=0.0, text_threshold=0.0, device="cpu")
+    cfg = vp.PlanConfig.from_dict(DEFAULT_PATH)
+    scan = load_scene(_glb(tmp_path)[0])
+    task = vp.Task((vp.POI("tower", "around"),), (vp.POI("helicopter"),))
+    with OracleServer(YARD) as server, server.watching():
+        plan = vp.plan(scan, task=task, vlm="openai:oracle-stand-in", base_url=server.base_url, api_key="k",
+                       segmenter=seg, config=cfg, cache=False, progress=False)
+        assert server.unknown_images == 0
+    assert plan.segmenter == "groundedsam" and plan.perception.extra["lazy"]
+    assert plan.perception.extra["prospects"] == [plan.roadmap.n, plan.roadmap.n]  # salient everywhere
+    answers = plan.perception.extra["answers_per_poi"]
+    budget = cfg.perceive.evidence_budget
+    # three budgets of noes, plus half a budget more after each flown 'no'
+    assert CLOSE_AFTER * budget <= answers[1] <= CLOSE_AFTER * budget + cfg.flown_replans * (budget // 2)
+    visits = {v["poi"]: v for v in plan.to_dict()["visits"]}
+    assert visits["helicopter"]["low_confidence"] and visits["helicopter"]["flown_check"] is False
+    assert any("'helicopter'" in w and "said no there too" in w for w in plan.warnings)
+    assert visits["tower"]["flown_check"] is True
+    tower = YARD.object("tower")
+    assert relation_holds(plan.visit_positions[0][None], Box.of(tower), "around")[0]
+    assert plan.trajopt.certified

@@ -115,8 +115,11 @@ def make_tiny_grounding_dino(out_dir, seed: int = 0) -> Path:
     return out
 
 
-def make_tiny_sam(out_dir, seed: int = 0) -> Path:
-    """A tiny SAM (128-pixel ViT image encoder, 32-pixel low-resolution masks)."""
+def make_tiny_sam(out_dir, seed: int = 0, whole_image: bool = False) -> Path:
+    """A tiny SAM (128-pixel ViT image encoder, 32-pixel low-resolution masks). ``whole_image``:
+    its mask decoder set to answer every prompt with the whole image at a predicted IoU of 1 (a
+    segmenter that sees the POI everywhere: random weights predict empty masks, which would never
+    let a plan past the saliency threshold)."""
     import torch
     from transformers import SamConfig, SamModel
 
@@ -131,6 +134,16 @@ def make_tiny_sam(out_dir, seed: int = 0) -> Path:
         mask_decoder_config=dict(hidden_size=h, mlp_dim=64, num_hidden_layers=2, num_attention_heads=2,
                                  iou_head_hidden_dim=h))
     model = SamModel(cfg).eval()
+    if whole_image:
+        dec = model.mask_decoder
+        with torch.no_grad():
+            dec.upscale_conv2.weight.zero_()
+            dec.upscale_conv2.bias.fill_(1.0)  # every upscaled feature GELU(1) > 0
+            for mlp in dec.output_hypernetworks_mlps:
+                mlp.proj_out.weight.zero_()
+                mlp.proj_out.bias.fill_(1.0)  # mask logits = sum of positive features > 0 everywhere
+            dec.iou_prediction_head.proj_out.weight.zero_()
+            dec.iou_prediction_head.proj_out.bias.fill_(1.0)
     ip = _pil("SamImageProcessor")(size={"longest_edge": 128}, pad_size={"height": 128, "width": 128},
                                    mask_size={"longest_edge": 32}, mask_pad_size={"height": 32, "width": 32})
     model.save_pretrained(out)

@@ -259,6 +259,8 @@ def _summary(plan, out: Path, seconds: float) -> str:
     if plan.vlm.spec in ("oracle",) or plan.vlm.spec.startswith("sim:"):
         lines.append(f"note: answers came from the {plan.vlm.spec} judge (ground truth"
                      f"{' + simulated errors' if plan.vlm.spec.startswith('sim:') else ''}), not from a real VLM")
+    if getattr(plan, "flown_check", None):
+        lines.append(flown_summary(plan.flown_check))
     for w in plan.warnings:
         lines.append(f"warning: {w}")
     unparsed = plan.metrics.get("vlm", {}).get("unparsed_answers", 0)
@@ -266,6 +268,16 @@ def _summary(plan, out: Path, seconds: float) -> str:
         lines.append(f"warning: {unparsed} answer(s) came from judge replies that never parsed and were taken "
                      "as 'no' (plan.json vlm.unparsed_answers; on_parse_failure='raise' stops instead)")
     return "\n".join(lines)
+
+
+def flown_summary(answers: list[dict]) -> str:
+    """One line on the flown-camera check (plan.json ``flown_check``)."""
+    rounds = max(a["round"] for a in answers)
+    last = list({a["poi"]: a for a in answers}.values())  # each POI's latest answer
+    said_no = sorted({a["poi"] for a in answers if not a["yes"]})
+    return (f"flown check: the judge said yes to {sum(a['yes'] for a in last)}/{len(last)} keyframes of the flown "
+            f"camera after {rounds} replan(s), {len(answers)} call(s)"
+            + (f"; it said no at some point to {', '.join(map(repr, said_no))}" if said_no else ""))
 
 
 def _ends(plan) -> str:

@@ -12,7 +12,11 @@ each an assumption written down here and in docs/ground_truth.md:
    with the judge's sensitivity ``se`` and specificity ``sp`` for the POI's relation
    (:class:`JudgeReliability`: measured by ``vlmplan winrate``, else Table I, else a stated
    default). The same question about the same picture gets the same answer (a real model nearly
-   always, the sim judges by construction), so only one answer per viewpoint counts.
+   always, the sim judges by construction), so only one answer per viewpoint counts. Where the
+   route visited x and the judge was asked about the flown camera's picture of that visit
+   (vlmplan.flown_check: one photo from the flown pose, aimed as the camera will be), that is
+   another question about another picture and adds its own log-likelihood ratio, with the same
+   rates. It is attributed to the node even where smoothing moved the waypoint a little.
 3. **Answers nearby**, correlated: their truths and their errors are alike in space, so a
    neighbour's answer counts with weight ``rho exp(-d^2 / 2 l^2)`` (``d`` its distance, ``l`` the
    correlation length) and at most ``neighbour_llr_max`` in log-odds (the truth changes from
@@ -22,7 +26,10 @@ each an assumption written down here and in docs/ground_truth.md:
 4. **Saliency** ``s`` of the best view: ``saliency_llr * (s - threshold) / (1 - threshold)``.
 5. **Geometry**, where geometry can decide (over, inside, around, and the range every relation
    needs, which is all of 'arbitrary') and the POI has a located box
-   (vlmplan.locate): ``+geometry_llr`` where the relation holds with respect to the located box,
+   (vlmplan.locate): ``+geometry_llr`` where the relation holds with respect to the located box
+   (growing linearly from 0 at the relation's boundary to its full weight ``boundary_frac`` of
+   the box's radius inside, since the located box is not the object's and judges err most at
+   boundaries, where the cheapest viewpoints sit),
    ``-exclusion_llr`` where it cannot hold even with the box grown by the verifier's slack, and
    ``-geometry_llr`` in between (the located box says no, but it may be smaller than the object:
    a judge's yes there needs support from its neighbours). For in front, the front belief (vlmplan.front_belief) plays that part:
@@ -46,7 +53,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .locate import relation_possible
-from .relations import Box, relation_holds
+from .relations import Box, relation_holds, relation_margin
 from .vlm.simulated import TABLE_I, TABLE_RELATIONS
 
 DEFAULT_ACCURACY = 0.8
@@ -174,6 +181,11 @@ class EvidenceConfig:
     geometry_llr: float = 2.0
     """Log-odds where the relation holds with respect to the located box (over, inside, around,
     arbitrary)."""
+    boundary_frac: float = 0.25
+    """Where the relation holds for the located box, the geometry term grows from 0 at the
+    relation's boundary to ``geometry_llr`` this fraction of the box's radius inside it
+    (vlmplan.relations.relation_margin): the located box is not the object's, and a judge errs
+    most near a boundary, which is where the cheapest viewpoints sit."""
     exclusion_llr: float = 3.0
     """Log-odds against where the relation cannot hold even with the box grown by the slack, or
     where no possible front puts the viewpoint in front."""
@@ -189,18 +201,25 @@ class PoiEvidence:
     relation: str
     answers: dict[int, bool] = field(default_factory=dict)
     """Node -> the judge's yes (visible and relation holds) or no; one answer per node."""
+    flown: dict[int, bool] = field(default_factory=dict)
+    """Node -> the judge's answer about the flown camera's image of the visit that node served
+    (vlmplan.flown_check): another picture, so a second, independent answer about that viewpoint;
+    one per node."""
 
     def add(self, node: int, yes: bool) -> None:
         self.answers.setdefault(int(node), bool(yes))  # the same question at the same place: once
+
+    def add_flown(self, node: int, yes: bool) -> None:
+        self.flown.setdefault(int(node), bool(yes))
 
 
 def answer_log_odds(nodes: np.ndarray, positions: np.ndarray, ev: PoiEvidence, reliability: JudgeReliability,
                     length_m: float, config: EvidenceConfig = EvidenceConfig()) -> tuple[np.ndarray, np.ndarray]:
     """(own, neighbours): per node of ``nodes`` (n,), the log-odds of its own answer (0 when not
-    asked) and of the answers at the other asked nodes, correlation-weighted and capped
+    asked; plus the flown camera's answer where there is one) and of the answers at the other asked nodes, correlation-weighted and capped
     (module docstring, terms 2 and 3). ``positions``: (N, 3) metres, every node's position."""
     nodes = np.asarray(nodes, int)
-    own = np.zeros(len(nodes))
+    own = np.array([reliability.llr(ev.relation, ev.flown[int(n)]) if int(n) in ev.flown else 0.0 for n in nodes])
     near = np.zeros(len(nodes))
     if not ev.answers or not len(nodes):
         return own, near
@@ -209,7 +228,7 @@ def answer_log_odds(nodes: np.ndarray, positions: np.ndarray, ev: PoiEvidence, r
     where = {int(a): k for k, a in enumerate(asked)}
     for k, n in enumerate(nodes):
         if int(n) in where:
-            own[k] = llr[where[int(n)]]
+            own[k] += llr[where[int(n)]]
     d = np.linalg.norm(positions[nodes][:, None, :] - positions[asked][None, :, :], axis=2)
     w = config.neighbour_weight * np.exp(-0.5 * (d / max(length_m, 1e-9)) ** 2)
     w[nodes[:, None] == asked[None, :]] = 0.0
@@ -235,7 +254,9 @@ def geometry_log_odds(points: np.ndarray, relation: str, box: Box | None, slack:
         return np.where(possible, config.front_llr * (2.0 * chance - 1.0), -config.exclusion_llr)
     possible = relation_possible(p, box, relation, slack)
     holds = relation_holds(p, box, relation)
-    return np.where(holds, config.geometry_llr, np.where(possible, -config.geometry_llr, -config.exclusion_llr))
+    depth = relation_margin(p, box, relation) / max(config.boundary_frac * box.radius, 1e-9)
+    inside = config.geometry_llr * np.clip(depth, 0.0, 1.0)  # full weight a boundary width inside
+    return np.where(holds, inside, np.where(possible, -config.geometry_llr, -config.exclusion_llr))
 
 
 def saliency_log_odds(saliency: np.ndarray, threshold: float, config: EvidenceConfig = EvidenceConfig()) -> np.ndarray:

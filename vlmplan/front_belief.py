@@ -119,3 +119,15 @@ class FrontBelief:
         direction equally likely, the chance a 'yes' comes back there (how lazy verification
         ranks the prospects it asks about beside the route's choice)."""
         return self._in_front(points, box, 0.0).mean(axis=1)
+
+    def likely_fronts(self, box: Box, k: int = 12) -> np.ndarray | None:
+        """(<= k, 3) kept directions spread over what the answers leave (every ``len / k``-th of
+        them), to aim new viewpoints at; None before any answer or once the answers contradict
+        every direction (the belief knows nothing then)."""
+        if not self.observations:
+            return None
+        keep = self.alive(box)
+        if keep.all():
+            return None
+        dirs = self.directions()[keep]
+        return dirs[np.linspace(0, len(dirs) - 1, min(k, len(dirs))).round().astype(int)]

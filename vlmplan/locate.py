@@ -121,21 +121,24 @@ class PointPool:
 
 
 def free_region_points(scene, box: Box, relation: str, n: int, margin: float, rng: np.random.Generator,
-                       cfg: RelationConfig = RelationConfig()) -> np.ndarray:
+                       cfg: RelationConfig = RelationConfig(), sides: np.ndarray | None = None) -> np.ndarray:
     """(<= n, 3) of ``n`` viewpoints drawn where ``relation`` holds for ``box``
-    (:func:`vlmplan.relations.sample_region`), those in the flight region with clearance >= ``margin``."""
+    (:func:`vlmplan.relations.sample_region`; ``sides``: its candidate fronts for in_front), those
+    in the flight region with clearance >= ``margin``."""
     region = flight_region(scene)
-    pts = sample_region(box, relation, n, rng, cfg)
+    pts = sample_region(box, relation, n, rng, cfg, sides=sides)
     pts = pts[np.all((pts >= region[0]) & (pts <= region[1]), axis=1)]
     return pts[collider(scene).points_free(pts, margin)] if len(pts) else pts
 
 
 def relation_viewpoints(scene, roadmap, box: Box, relation: str, n: int, rng: np.random.Generator,
-                        cfg: RelationConfig = RelationConfig(), min_gap: float | None = None) -> np.ndarray:
+                        cfg: RelationConfig = RelationConfig(), min_gap: float | None = None,
+                        sides: np.ndarray | None = None) -> np.ndarray:
     """(<= n, 3) free viewpoints in the flight region where ``relation`` can hold for the located
     ``box``, at least ``min_gap`` (default a quarter of the roadmap spacing) from every roadmap
-    node and from each other."""
-    pts = free_region_points(scene, box, relation, 30 * n, 2.0 * roadmap.margin, rng, cfg)
+    node and from each other. ``sides`` (k, 3): for in_front, the directions the front may face
+    (vlmplan.front_belief; default the four horizontal axes)."""
+    pts = free_region_points(scene, box, relation, 30 * n, 2.0 * roadmap.margin, rng, cfg, sides)
     gap = roadmap.spacing / 4.0 if min_gap is None else min_gap
     if len(pts) and roadmap.n:
         d, _ = cKDTree(roadmap.nodes).query(pts)

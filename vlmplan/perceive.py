@@ -83,7 +83,8 @@ class PerceiveConfig:
     evidence_budget: int = 8
     """'combined': judge answers per POI. Once spent, a POI whose judge said yes somewhere but
     never confidently goes ahead with its most confident viewpoint, marked low-confidence; one
-    with only noes keeps searching while refinement rounds last, and then goes ahead the same way.
+    with only noes keeps searching while refinement rounds last (at most three times the
+    budget), and then goes ahead the same way, warned that the judge never said yes.
     A POI with accepted viewpoints stops looking for cheaper ones after three times the budget
     (vlmplan.verify.CLOSE_AFTER)."""
     judge_rates: str | None = None

@@ -2,7 +2,8 @@
 
     scene + request --extract--> Task --build_roadmap--> Roadmap --perceive (+ refine)--> Perception
       --build_route--> Route --smooth_route--> Smoothed --camera_targets, dwell_times-->
-      --optimize_with_dwells--> trajectory --camera_schedule--> flown camera directions --metrics--> Plan
+      --optimize_with_dwells--> trajectory --camera_schedule--> flown camera directions
+      --check_flown (a 'no' is evidence: verify, route and fly again, at most flown_replans times)--> --metrics--> Plan
 
 A notebook can call any stage itself and continue from its output; ``plan`` only composes them.
 Ground truth enters only through the judge and segmenter the user chose by name (``oracle`` /
@@ -19,6 +20,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from .errors import NoCandidates, TaskError
+from .flown_check import FlownAnswer, check_flown, flown_warnings
 from .geometry import collider
 from .metrics import clip_scores, ground_truth_visits, plan_metrics
 from .orient import camera_schedule, camera_targets, dwell_times, yaw_rate_scale
@@ -34,7 +36,7 @@ from .segment import Segmenter, default_segmenter_spec, seeded_segmenter
 from .smooth import smooth_route
 from .task import Task, check_request
 from .trajopt import optimize_with_dwells
-from .verify import perceive_and_route
+from .verify import LazyVerifier, lazy_applies, perceive_and_route
 from .vehicles import get_vehicle
 from .vlm import VLM, make_vlm
 
@@ -109,12 +111,19 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         task = extract_task(vlm, request, task, scene, scene_hint)
     with _timed(timings, "roadmap"):
         roadmap = build_roadmap(scene, config.roadmap)
+    verifier = None
     if config.perceive.lazy and config.perceive.gate and select is None:
         with _timed(timings, "perceive"):  # perception and routing together (vlmplan.verify)
-            roadmap, perception, rt = perceive_and_route(
-                scene, roadmap, task, vlm, config.perceive, segmenter, request, config.refine_rounds, start=start,
-                end=end, method=config.route_method, seed=seed, distinct_viewpoints=config.one_viewpoint_per_poi,
-                progress=progress)
+            if lazy_applies(config.perceive, segmenter):
+                verifier = LazyVerifier(scene, roadmap, task, vlm, config.perceive, segmenter, request,
+                                        config.refine_rounds, start=start, end=end, method=config.route_method,
+                                        seed=seed, distinct_viewpoints=config.one_viewpoint_per_poi)
+                roadmap, perception, rt = verifier.run()
+            else:
+                roadmap, perception, rt = perceive_and_route(
+                    scene, roadmap, task, vlm, config.perceive, segmenter, request, config.refine_rounds,
+                    start=start, end=end, method=config.route_method, seed=seed,
+                    distinct_viewpoints=config.one_viewpoint_per_poi, progress=progress)
     else:
         with _timed(timings, "perceive"):
             perception = perceive_roadmap(scene, roadmap, task, vlm, config.perceive, segmenter, request=request,
@@ -130,9 +139,85 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         with _timed(timings, "route"):
             rt = build_route(scene, roadmap, perception, start=start, end=end, method=config.route_method, seed=seed,
                              distinct_viewpoints=config.one_viewpoint_per_poi)
-    if (note := route_warning(rt.solution)) is not None:  # e.g. lns beyond the dp's reach
-        warnings.append(note)
-    warnings += confidence_warnings(rt, config.perceive)
+    flight = _fly(scene, task, vlm, config, roadmap, perception, rt, segmenter, request, start, end, timings)
+    flown: list[FlownAnswer] = []
+    checks = (config.flown_replans + 1) if (config.flown_check and verifier is not None
+                                             and config.perceive.evidence == "combined") else 0
+    smooth_calls = flight.smoothed.calls
+    last: dict[int, FlownAnswer] = {}  # per POI, its latest flown answer
+    for r in range(checks):
+        nodes = {c.poi_index: c.node for c in rt.visits}
+        ask = [j for j in range(len(task.pois)) if not (j in last and _same_visit(last[j], nodes.get(j), flight, j,
+                                                                                 roadmap.spacing))]
+        with _timed(timings, "flown_check"):
+            asked = check_flown(scene, [task.pois[j] for j in ask], vlm, flight.visit_pos[ask],
+                                flight.visit_dirs[ask], config.keyframe_size, config.keyframe_fov_deg, request)
+        for j, a in zip(ask, asked):
+            last[j] = FlownAnswer(task.pois[j].name, r, nodes.get(j), tuple(float(x) for x in flight.visit_pos[j]),
+                                  a.visible, a.relation_ok, a.reason)
+            flown.append(last[j])
+            if nodes.get(j) is not None:
+                verifier.add_flown(j, nodes[j], a.yes)
+        answers = [last[j] for j in range(len(task.pois))]
+        passed = all(a.yes for a in answers)
+        if r == checks - 1 and not passed:
+            break  # out of replans: fly the checked plan, its flown 'no's reported
+        with _timed(timings, "perceive"):  # the answers are evidence: verify and route again
+            try:
+                roadmap_new, perception_new, rt_new = verifier.run()
+            except NoCandidates:  # cannot happen after a checked plan (settling keeps a viewpoint); be safe
+                break
+        same = [(c.poi_index, c.node) for c in rt_new.visits] == [(c.poi_index, c.node) for c in rt.visits]
+        if same:  # the flight stands; its visits carry the confidence they have now
+            roadmap, perception, rt = roadmap_new, perception_new, rt_new
+        if same or passed or r == checks - 1:
+            break
+        roadmap, perception, rt = roadmap_new, perception_new, rt_new
+        flight = _fly(scene, task, vlm, config, roadmap, perception, rt, segmenter, request, start, end, timings)
+        smooth_calls += flight.smoothed.calls
+    warnings += flight.warnings + confidence_warnings(rt, config.perceive) + flown_warnings(flown)
+    sm, targets, tres, schedule = flight.smoothed, flight.targets, flight.trajopt, flight.schedule
+    sample_t, dirs, visit_pos, visit_dirs = flight.sample_t, flight.dirs, flight.visit_pos, flight.visit_dirs
+    visit_times = {p.name: float(t) for p, t in zip(task.pois, schedule.visit_times)}
+    out = Plan(scene, request, task, roadmap, perception, rt, sm, tres, dirs, sample_t, visit_times, visit_pos,
+               visit_dirs, vlm, config, seed, timings, camera=schedule, targets=targets, segmenter=segmenter.spec,
+               start=start, end=end, warnings=warnings)
+    out.flown_check = [a.to_dict() for a in flown]
+    with _timed(timings, "metrics"):
+        if scene.objects:
+            out.ground_truth = ground_truth_visits(scene, task, visit_pos, visit_dirs, config.keyframe_size,
+                                                   config.keyframe_fov_deg)
+        out.metrics = plan_metrics(out)
+        out.metrics["vlm"]["calls_smooth"] = smooth_calls
+        out.metrics["vlm"]["calls_flown_check"] = len(flown)
+        out.metrics["vlm"]["segmenter"] = segmenter.spec
+        per_poi = clip_scores(out, config.clip_model) if config.clip_model else None
+        out.metrics["clip_per_poi"] = per_poi
+        out.metrics["clip"] = float(np.nanmean(list(per_poi.values()))) if per_poi else None
+    return out
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Flight:
+    """Stages II-b and III for one route: what plan() keeps of them."""
+
+    smoothed: object
+    targets: list
+    trajopt: object
+    schedule: object
+    sample_t: np.ndarray
+    dirs: np.ndarray
+    visit_pos: np.ndarray
+    """(k, 3) metres: the flown position at each POI's visit time (Task.pois order)."""
+    visit_dirs: np.ndarray
+    """(k, 3): the flown camera direction there."""
+    warnings: list
+
+
+def _fly(scene, task, vlm, config: PlanConfig, roadmap, perception, rt, segmenter, request, start, end,
+         timings: dict) -> _Flight:
+    """Smooth the route, optimise the trajectory and schedule the camera (paper II-b, III)."""
+    warnings = route_warning_lines(rt)
     with _timed(timings, "smooth"):
         sm = smooth_route(scene, rt, task, vlm, roadmap.margin, config.smooth, config.perceive, segmenter,
                           request=request, located=perception.located,
@@ -160,27 +245,34 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         dirs = schedule.directions(traj, sample_t)
         visit_pos = traj.position(schedule.visit_times)
         visit_dirs = schedule.directions(traj, schedule.visit_times)
-    visit_times = {p.name: float(t) for p, t in zip(task.pois, schedule.visit_times)}
-    out = Plan(scene, request, task, roadmap, perception, rt, sm, tres, dirs, sample_t, visit_times, visit_pos,
-               visit_dirs, vlm, config, seed, timings, camera=schedule, targets=targets, segmenter=segmenter.spec,
-               start=start, end=end, warnings=warnings)
-    with _timed(timings, "metrics"):
-        if scene.objects:
-            out.ground_truth = ground_truth_visits(scene, task, visit_pos, visit_dirs, config.keyframe_size,
-                                                   config.keyframe_fov_deg)
-        out.metrics = plan_metrics(out)
-        out.metrics["vlm"]["segmenter"] = segmenter.spec
-        per_poi = clip_scores(out, config.clip_model) if config.clip_model else None
-        out.metrics["clip_per_poi"] = per_poi
-        out.metrics["clip"] = float(np.nanmean(list(per_poi.values()))) if per_poi else None
-    return out
+    return _Flight(sm, targets, tres, schedule, sample_t, dirs, visit_pos, visit_dirs, warnings)
+
+
+SAME_VISIT_FRAC = 0.02
+"""A replanned flight's visit counts as the one already checked (and passed) when it is served
+from the same node and flown within this fraction of the roadmap spacing of the checked pose."""
+
+
+def _same_visit(answer: FlownAnswer, node, flight: _Flight, j: int, spacing: float) -> bool:
+    """Did the flown check already pass POI j's visit as this flight flies it (same node, same place)?"""
+    moved = float(np.linalg.norm(np.subtract(answer.position, flight.visit_pos[j])))
+    return answer.yes and answer.node == node and moved <= SAME_VISIT_FRAC * spacing
+
+
+def route_warning_lines(rt) -> list[str]:
+    """The route solver's note (e.g. lns beyond the dp's reach), as a list."""
+    note = route_warning(rt.solution)
+    return [] if note is None else [note]
 
 
 def confidence_warnings(route, config) -> list[str]:
     """One line per visit the evidence budget left below ``min_confidence`` (vlmplan.evidence)."""
     return [f"low confidence: {c.poi!r} is visited at the most confident viewpoint the judge was asked about "
             f"(confidence {c.confidence:.2f} < min_confidence {config.min_confidence:g}) after the evidence budget "
-            f"of {config.evidence_budget} calls ran out; check it, or give the judge more budget"
+            f"of {config.evidence_budget} calls ran out; "
+            + ("check it, or give the judge more budget" if c.judgement.yes else
+               "the judge said no there too, and nowhere yes with more confidence: perhaps the POI is not in "
+               "this scene or goes by another name; check it")
             for c in route.visits if getattr(c, "low_confidence", False) and c.confidence is not None]
 
 

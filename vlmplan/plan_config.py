@@ -47,7 +47,7 @@ RULES: dict[str, Rule] = {
     "trajopt.max_backtracks": between(0, 100), "trajopt.max_depth": between(0, 20),
     "trajopt.limit_fraction": between(0, 1, open_lo=True), "trajopt.time_optimal_rounds": between(0, 100),
     "trajopt.tolerance": above(0),
-    "refine_rounds": between(0, 100),
+    "refine_rounds": between(0, 100), "flown_replans": between(0, 20),
     "route_method": one_of(ROUTE_METHODS), "vehicle": one_of(("auto", *VEHICLES)),
     "start": _POSITION, "end": _POSITION,
     "camera.hold_s": above(0), "camera.min_turn_s": above(0), "camera.window_s": above(0),
@@ -98,6 +98,14 @@ class PlanConfig:
     """Pixels (width, height) of the keyframe rendered at each POI visit."""
     keyframe_fov_deg: float = 50.0
     """Vertical field of view of the inspection camera at the keyframes, degrees."""
+    flown_check: bool = True
+    """After Stage III, ask the judge once per POI about the keyframe the flown camera will take at
+    its visit (vlmplan.flown_check); a 'no' is evidence and the plan is verified, routed and flown
+    again. Runs with lazy verification and ``perceive.evidence='combined'`` (the 'single' policy
+    and the eager pass keep the paper's one-answer plan)."""
+    flown_replans: int = 2
+    """Most replans after flown 'no's (each costs one call per POI for its check, plus whatever
+    the re-verification asks)."""
 
     def __post_init__(self):
         check_fields(self, "config", RULES)  # one ConfigError naming the field, what it must be and what it got

@@ -66,6 +66,9 @@ class Plan:
     """(3,) metres: landing position, or None for a free end."""
     warnings: list = field(default_factory=list)
     """Things a user should know about this plan (one line each)."""
+    flown_check: list = field(default_factory=list)
+    """The judge's answers about the flown camera's keyframes (vlmplan.flown_check.FlownAnswer
+    dicts, every round), empty when the check did not run."""
 
     @property
     def trajectory(self):
@@ -85,11 +88,13 @@ class Plan:
                         "look_at": look[0] if look else None, "look_at_per_poi": look,
                         "dwell_s": float(dwell[w]) if w < len(dwell) else 0.0})
         chosen = {c.poi_index: c for c in self.route.visits}
+        flown = {a["poi"]: a["yes"] for a in self.flown_check}  # the last round's answer per POI
         visits = sorted(({"poi": p.name, "t": float(self.visit_times[p.name]),
                           "position": self.visit_positions[i].tolist(),
                           "direction": self.visit_directions[i].tolist(), "relation": p.relation,
                           "confidence": getattr(chosen.get(i), "confidence", None),
-                          "low_confidence": bool(getattr(chosen.get(i), "low_confidence", False))}
+                          "low_confidence": bool(getattr(chosen.get(i), "low_confidence", False)),
+                          "flown_check": flown.get(p.name)}
                          for i, p in enumerate(self.task.pois)), key=lambda v: v["t"])
         metrics = {k: v for k, v in self.metrics.items() if k != "vlm"}
         return jsonable({
@@ -104,6 +109,7 @@ class Plan:
             "end": None if self.end is None else np.asarray(self.end).tolist(),
             "segmenter": self.segmenter,
             "warnings": list(self.warnings),
+            "flown_check": list(self.flown_check),
             "waypoints": wps,
             "visits": visits,
             "trajectory": {"t": self.sample_t.tolist(), "position": pos.tolist(),

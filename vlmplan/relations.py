@@ -48,6 +48,9 @@ RELATION_TEXT: dict[str, str] = {
 
 CLOSE_ENOUGH_TEXT = ("For every relation the POI must also be close enough to inspect: it spans at "
                      "least a sixth of a photo's width (15 degrees of the 90-degree view).")
+CLOSE_ENOUGH_PHOTO_TEXT = ("For every relation the POI must also be close enough to inspect: it spans at "
+                           "least 15 degrees as seen from the drone.")
+"""The same rule for one photo of the flown camera, whose field of view is not the six views' 90 degrees."""
 
 
 @dataclass(frozen=True)
@@ -222,3 +225,37 @@ def _perpendicular(f: np.ndarray) -> np.ndarray:
 def _check(relation: str) -> None:
     if relation not in RELATION_NAMES:
         raise ValueError(f"unknown relation {relation!r}; valid: {', '.join(RELATION_NAMES)}")
+
+
+def relation_margin(points: np.ndarray, box, relation: str, cfg: RelationConfig = RelationConfig()) -> np.ndarray:
+    """(n,) metres: signed distance-like margin to the relation's decision boundary, > 0 where
+    the relation holds and < 0 where it fails (vlmplan.relations.relation_holds), small near the
+    boundary: the minimum of the slacks of the constraints that make up the relation."""
+    b = Box.of(box)
+    p = np.atleast_2d(np.asarray(points, float))
+    lo, hi = b.bounds
+    v = p - b.center
+    dist = np.linalg.norm(v, axis=1)
+    s_range = inspect_range(b, cfg) - dist
+    depth = np.minimum(p - lo, hi - p).min(axis=1)  # > 0 inside the box
+    if relation == "arbitrary":
+        return s_range
+    if relation == "inside":
+        return np.minimum(depth, s_range)
+    if relation == "around":
+        out = np.where(depth > 0, -depth, box_distance(p, b.bounds))
+        return np.minimum(out, s_range)
+    if relation == "over":
+        grow = cfg.footprint_growth * (hi[:2] - lo[:2])
+        fp = np.minimum(p[:, :2] - (lo[:2] - grow), (hi[:2] + grow) - p[:, :2]).min(axis=1)
+        return np.minimum(np.minimum(p[:, 2] - hi[2], fp), s_range)
+    if relation == "in_front":
+        if b.front is None:
+            raise ValueError("in_front is undefined for a box without a front direction")
+        f = b.front / np.linalg.norm(b.front)
+        along = v @ f
+        ext = float(np.abs(f) @ (0.5 * b.size))
+        ang = np.arccos(np.clip(along / np.maximum(dist, 1e-12), -1.0, 1.0))
+        cone = dist * np.sin(np.clip(np.radians(cfg.front_half_angle_deg) - ang, -np.pi / 2, np.pi / 2))
+        return np.minimum(np.minimum(along - ext, cone), s_range)
+    raise ValueError(f"unknown relation {relation!r}; valid: over, inside, in_front, around, arbitrary")

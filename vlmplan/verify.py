@@ -65,7 +65,19 @@ from .vlm import VLM, Judgement, JudgeQuery
 CLOSE_AFTER = 3
 """'combined': a POI with accepted viewpoints stops asking about cheaper prospects after this many
 times ``PerceiveConfig.evidence_budget`` answers (a bound on what an unlucky judge can spend; the
-oracle's lazy search rarely reaches it, so its routes stay those of the 'single' policy)."""
+oracle's lazy search rarely reaches it, so its routes stay those of the 'single' policy); one whose
+answers are all 'no' after as many stops asking too and goes ahead with its most confident
+viewpoint, marked low-confidence (a segmenter that sees it at every node, a judge that never does:
+perhaps it is not in the scene, and the warning says so)."""
+
+
+FRONT_AIM_AFTER = 3
+"""'combined', 'in front': aim new viewpoints at the possible fronts after this many more noes
+(LazyVerifier._aim_at_fronts)."""
+FRONT_AIM_ROUNDS = 3
+"""... at most this many times per POI."""
+FRONT_AIM_NODES = 6
+"""... this many new viewpoints each time."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,11 +126,16 @@ class _Book:
         self.closed: set[int] = set()
         """POIs with accepted viewpoints and CLOSE_AFTER x the budget spent: no more prospects are asked."""
         self.low_confidence: set[int] = set()
-        """POIs that went ahead with their most confident viewpoint once the budget ran out."""
+        """POIs that went ahead with their most confident viewpoint once the budget ran out
+        (settled: its candidate is marked low-confidence unless a flown 'yes' lifted it)."""
         self.conf: list[dict[int, float]] = [{} for _ in range(k)]
         """Per POI, node -> confidence, as of the last :meth:`weigh`."""
         self.judgements: dict[tuple[int, int], Judgement] = {}
         """(node, POI) -> the judge's answer there."""
+        self.aimed = [0] * k
+        """Times new viewpoints were aimed at each 'in front' POI's possible fronts."""
+        self.bonus = [0] * k
+        """Evidence budget added per POI by the flown camera's 'no's (LazyVerifier.add_flown)."""
 
     def segment_nodes(self, roadmap: Roadmap) -> None:
         """Render and segment the nodes not seen yet; record the prospects."""
@@ -165,7 +182,7 @@ class _Book:
     def weigh(self) -> None:
         """'combined': every prospect's confidence from all the evidence so far (vlmplan.evidence),
         and from it, afresh each round, which prospects are accepted (asked, said yes, at
-        ``min_confidence``), which are out for this round (asked and short of it, or not asked and
+        ``min_confidence``, and not turned down by the flown-camera check), which are out for this round (asked and short of it, or not asked and
         with log-odds below the prior's by more than ``geometry_llr``: worse than a located box
         that says no, i.e. ruled out by geometry or by 'no's nearby) and which stay open to ask."""
         cfg, model = self.config, self.model
@@ -184,11 +201,25 @@ class _Book:
             conf = confidence(total)
             self.conf[j] = {int(n): float(c) for n, c in zip(nodes, conf)}
             answers = self.evidence[j].answers
-            accepted = {int(n) for n, c in zip(nodes, conf) if answers.get(int(n)) and c >= cfg.min_confidence}
+            flown = self.evidence[j].flown  # a viewpoint whose flown picture the judge turned down: not again
+            accepted = {int(n) for n, c in zip(nodes, conf)
+                        if answers.get(int(n)) and c >= cfg.min_confidence and flown.get(int(n)) is not False}
             out = {int(n) for n, t in zip(nodes, total) if (int(n) in answers and int(n) not in accepted)
                    or (int(n) not in answers and t < floor)}
             self.verified[j] = {i: self._candidate(j, i, self.conf[j][i]) for i in sorted(accepted)}
             self.rejected[j] = out
+
+    def reweigh_settled(self, j: int) -> None:
+        """A settled POI (its budget spent) keeps its viewpoint; its confidence is recomputed from
+        the evidence now (a flown 'yes' may lift it to ``min_confidence``)."""
+        (best,) = self.verified[j]
+        self.low_confidence.discard(j)
+        self.weigh()
+        conf = self.conf[j].get(best)
+        self.low_confidence.add(j)
+        low = conf is None or conf < self.config.min_confidence
+        self.verified[j] = {best: self._candidate(j, best, conf, low=low)}
+        self.rejected[j] = set(self.prospects[j]) - {best}
 
     def _candidate(self, j: int, i: int, conf: float | None, low: bool = False) -> Candidate:
         pr, p = self.prospects[j][i], self.task.pois[j]
@@ -198,12 +229,15 @@ class _Book:
 
     def settle(self, j: int) -> bool:
         """'combined', once POI j's evidence budget is spent with nothing at ``min_confidence``:
-        go ahead with its most confident asked viewpoint, marked low-confidence. False when the
-        judge was never asked about it (nothing to go ahead with)."""
+        go ahead with its most confident asked viewpoint (one the flown-camera check has not turned
+        down, where there is one), marked low-confidence. False when the judge was never asked
+        about it (nothing to go ahead with)."""
         asked = [i for i in self.evidence[j].answers if i in self.prospects[j]]
         if not asked:
             return False
-        best = max(asked, key=lambda i: (self.conf[j].get(i, 0.0), bool(self.evidence[j].answers[i]), -i))
+        flown = self.evidence[j].flown
+        best = max(asked, key=lambda i: (flown.get(i) is not False, self.conf[j].get(i, 0.0),
+                                         bool(self.evidence[j].answers[i]), -i))
         self.low_confidence.add(j)
         self.verified[j] = {best: self._candidate(j, best, self.conf[j].get(best), low=True)}
         self.rejected[j] = set(self.prospects[j]) - {best}
@@ -324,7 +358,9 @@ class _Book:
                                              "evidence": self.config.evidence,
                                              "judge_rates": None if self.reliability is None
                                              else self.reliability.to_dict(),
-                                             "low_confidence": sorted(self.low_confidence),
+                                             "low_confidence": sorted(
+                                                 j for j in self.low_confidence
+                                                 if any(c.low_confidence for c in self.verified[j].values())),
                                              "answers_per_poi": list(self.asks)},
                           self.pool.boxes(), tuple(self.pool.points), self.faces.copy())
 
@@ -337,7 +373,10 @@ def _refine_nodes(scene: Scene, roadmap: Roadmap, book: _Book, missing: list[int
     for j in missing:
         box = book.pool.boxes()[j] if book.confirmed[j] else None
         if box is not None:
-            new.append(relation_viewpoints(scene, roadmap, box, book.task.pois[j].relation, per_poi, rng))
+            front = book.fronts[j]
+            sides = front.likely_fronts(box) if front is not None else None
+            new.append(relation_viewpoints(scene, roadmap, box, book.task.pois[j].relation, per_poi, rng,
+                                           sides=sides))
         else:
             hint |= book.sal[:, j] > 0
     if hint.any():
@@ -355,11 +394,12 @@ def perceive_and_route(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, con
     Returns the (possibly refined) roadmap, the Perception (its candidates: the verified ones)
     and the Route over them. Falls back to the eager :func:`perceive` + :func:`refine` +
     :func:`build_route` for a segmenter that needs the judge's answers (vlm-box) or with
-    ``config.gate`` off.
+    ``config.gate`` off. :class:`LazyVerifier` is the same, resumable (the flown-camera check
+    adds its answers and routes again).
     """
     segmenter = make_segmenter(segmenter if segmenter is not None else default_segmenter_spec(vlm.spec))
     route_kw = dict(start=start, end=end, method=method, seed=seed, distinct_viewpoints=distinct_viewpoints)
-    if not config.gate or getattr(segmenter, "needs_judgement", False):
+    if not lazy_applies(config, segmenter):
         perception = perceive_roadmap(scene, roadmap, task, vlm, config, segmenter, request=request, progress=progress,
                               require_all=False)
         if refine_rounds > 0:
@@ -369,56 +409,141 @@ def perceive_and_route(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, con
             if not cs:
                 raise NoCandidates(p.name, p.relation, roadmap.n)
         return roadmap, perception, build_route(scene, roadmap, perception, **route_kw)
-    t0 = time.perf_counter()
-    calls0 = vlm.usage.calls
-    rng = np.random.default_rng(seed)
-    book = _Book(scene, task, segmenter, config, roadmap.config.seed)
-    if book.combined:
-        book.reliability = judge_reliability(getattr(vlm, "backend_id", vlm.spec), config.judge_rates)
-        book.length_m = book.model.correlation_length_frac * roadmap.spacing
-    book.segment_nodes(roadmap)
-    refined, n0 = [0] * len(task.pois), roadmap.n  # refinement rounds spent on each POI
-    for _ in range(max_rounds):
-        book.prune()
-        if book.combined:  # a POI whose budget is spent: its accepted viewpoints, else its most confident one
-            for j in range(len(task.pois)):
-                if j in book.low_confidence or j in book.closed:
-                    continue
-                if book.verified[j] and book.asks[j] >= CLOSE_AFTER * config.evidence_budget:
-                    book.closed.add(j)  # confident viewpoints, and still cheaper ones asked: enough
-                elif (not book.verified[j] and book.asks[j] >= config.evidence_budget
-                      and any(book.evidence[j].answers.values())):  # a yes short of confident: go ahead
-                    book.settle(j)  # (only noes so far: keep searching, as refinement allows)
-        missing = [j for j in range(len(task.pois)) if not book.open_candidates(j)]
-        if missing:
-            spent = [j for j in missing if refined[j] >= refine_rounds]
-            if book.combined:
-                spent = [j for j in spent if not book.settle(j)]
-            if spent:
-                p = task.pois[spent[0]]
-                raise NoCandidates(p.name, p.relation, roadmap.n)
-            missing = [j for j in missing if j not in book.low_confidence]
-            if not missing:
+    return LazyVerifier(scene, roadmap, task, vlm, config, segmenter, request, refine_rounds,
+                        **route_kw).run(max_rounds)
+
+
+def lazy_applies(config: PerceiveConfig, segmenter: Segmenter) -> bool:
+    """Lazy verification needs the segmenter first (``gate``) and one that works on images alone."""
+    return bool(config.gate and not getattr(segmenter, "needs_judgement", False))
+
+
+class LazyVerifier:
+    """Lazy verification (module docstring) as an object that can go on: :meth:`run` verifies
+    until every visit of the route is accepted and returns (roadmap, perception, route);
+    :meth:`add_flown` adds the judge's answer about the flown camera's picture of a visit
+    (vlmplan.flown_check), and the next :meth:`run` routes again from all the evidence."""
+
+    def __init__(self, scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, config: PerceiveConfig,
+                 segmenter: Segmenter, request: str | None = None, refine_rounds: int = 3, *, start=None, end=None,
+                 method: str = "auto", seed: int = 0, distinct_viewpoints: bool = False):
+        self.scene, self.roadmap, self.task, self.vlm, self.config = scene, roadmap, task, vlm, config
+        self.request, self.refine_rounds = request, refine_rounds
+        self.route_kw = dict(start=start, end=end, method=method, seed=seed, distinct_viewpoints=distinct_viewpoints)
+        self.rng = np.random.default_rng(seed)
+        self.seconds = 0.0
+        t0 = time.perf_counter()
+        book = self.book = _Book(scene, task, segmenter, config, roadmap.config.seed)
+        if book.combined:
+            book.reliability = judge_reliability(getattr(vlm, "backend_id", vlm.spec), config.judge_rates)
+            book.length_m = book.model.correlation_length_frac * roadmap.spacing
+        book.segment_nodes(roadmap)
+        self.refined = [0] * len(task.pois)
+        """Refinement rounds spent on each POI."""
+        self.n0 = roadmap.n
+        self.seconds += time.perf_counter() - t0
+
+    def add_flown(self, j: int, node: int, yes: bool) -> bool:
+        """The judge's answer about the flown camera's picture of POI j's visit, served from roadmap
+        node ``node``: evidence about that viewpoint ('combined'). A 'no' also reopens the POI (a
+        low-confidence or closed POI searches again, with half an evidence budget more). False
+        under 'single', where answers do not add up (nothing changes)."""
+        book = self.book
+        if not book.combined:
+            return False
+        book.evidence[j].add_flown(node, yes)
+        if not yes:
+            book.low_confidence.discard(j)
+            book.closed.discard(j)
+            book.bonus[j] += max(1, self.config.evidence_budget // 2)
+        elif j in book.low_confidence and node in book.verified[j]:
+            book.reweigh_settled(j)  # the same viewpoint, now perhaps confident
+        return True
+
+    def _aim_at_fronts(self) -> bool:
+        """'In front' POIs the judge keeps turning down (``FRONT_AIM_AFTER`` more noes, no accepted
+        viewpoint yet, at most ``FRONT_AIM_ROUNDS`` times): new viewpoints in the 45-degree cones
+        of the fronts the answers leave possible (vlmplan.front_belief), close to the located box,
+        where a yes is likeliest; the route's prospects are often all on the wrong side of a small
+        object. True when nodes were added (segmented and weighed before the next route)."""
+        book = self.book
+        if not book.combined:
+            return False
+        new = []
+        for j, p in enumerate(self.task.pois):
+            front, box = book.fronts[j], book.located(j)
+            if (front is None or box is None or book.verified[j] or j in book.low_confidence or j in book.closed
+                    or book.aimed[j] >= FRONT_AIM_ROUNDS or book.judged_no[j] < FRONT_AIM_AFTER * (book.aimed[j] + 1)):
                 continue
-            pts = _refine_nodes(scene, roadmap, book, missing, max(refined[j] for j in missing), rng)
-            for j in missing:
-                refined[j] += 1
-            if len(pts):
-                roadmap, _ = extend_roadmap(scene, roadmap, pts)
-                book.segment_nodes(roadmap)
-            continue
-        calls = vlm.usage.calls - calls0
-        route = build_route(scene, roadmap, book.perception(calls, 0.0, final=False), **route_kw)
-        todo = sorted({c.node for c in route.visits if c.node not in book.verified[c.poi_index]})
-        if not todo:
-            break
-        todo = sorted(set(todo) | set(book.speculative(route, len(todo))))
-        before = vlm.usage.calls
-        book.verify(vlm, todo, request)
-        book.stage_calls.append(vlm.usage.calls - before)
-    else:  # pragma: no cover - every round verifies or rejects at least one prospect
-        raise RuntimeError("lazy verification did not settle")
-    perception = book.perception(vlm.usage.calls - calls0, time.perf_counter() - t0, final=True)
-    perception.extra["refined_nodes"] = int(roadmap.n - n0)
-    perception.extra["evidence_state"] = book.state()
-    return roadmap, perception, build_route(scene, roadmap, perception, **route_kw)
+            sides = front.likely_fronts(box)
+            if sides is None:
+                continue
+            book.aimed[j] += 1
+            new.append(relation_viewpoints(self.scene, self.roadmap, box, "in_front", FRONT_AIM_NODES, self.rng,
+                                           sides=sides))
+        pts = np.concatenate(new) if new else np.zeros((0, 3))
+        if not len(pts):
+            return False
+        n = self.roadmap.n
+        self.roadmap, _ = extend_roadmap(self.scene, self.roadmap, pts)
+        if self.roadmap.n == n:
+            return False
+        book.segment_nodes(self.roadmap)
+        book.prune()
+        return True
+
+    def run(self, max_rounds: int = 200) -> tuple[Roadmap, Perception, Route]:
+        t0 = time.perf_counter()
+        book, config, task, vlm, scene = self.book, self.config, self.task, self.vlm, self.scene
+        for _ in range(max_rounds):
+            book.prune()
+            if book.combined:  # a POI whose budget is spent: its accepted viewpoints, else its most confident one
+                for j in range(len(task.pois)):
+                    if j in book.low_confidence or j in book.closed:
+                        continue
+                    budget, cap = (config.evidence_budget + book.bonus[j],
+                                   CLOSE_AFTER * config.evidence_budget + book.bonus[j])
+                    if book.verified[j] and book.asks[j] >= cap:
+                        book.closed.add(j)  # confident viewpoints, and still cheaper ones asked: enough
+                    elif (not book.verified[j] and book.asks[j] >= budget
+                          and any(book.evidence[j].answers.values())):  # a yes short of confident: go ahead
+                        book.settle(j)  # (only noes so far: keep searching, as refinement allows)
+                    elif not book.verified[j] and book.asks[j] >= cap:  # only noes, many:
+                        book.settle(j)  # stop asking (a segmenter that sees it everywhere), go ahead marked
+            if self._aim_at_fronts():
+                continue
+            missing = [j for j in range(len(task.pois)) if not book.open_candidates(j)]
+            if missing:
+                spent = [j for j in missing if self.refined[j] >= self.refine_rounds]
+                if book.combined:
+                    spent = [j for j in spent if not book.settle(j)]
+                if spent:
+                    p = task.pois[spent[0]]
+                    raise NoCandidates(p.name, p.relation, self.roadmap.n)
+                missing = [j for j in missing if j not in book.low_confidence]
+                if not missing:
+                    continue
+                pts = _refine_nodes(scene, self.roadmap, book, missing, max(self.refined[j] for j in missing),
+                                    self.rng)
+                for j in missing:
+                    self.refined[j] += 1
+                if len(pts):
+                    self.roadmap, _ = extend_roadmap(scene, self.roadmap, pts)
+                    book.segment_nodes(self.roadmap)
+                continue
+            route = build_route(scene, self.roadmap, book.perception(sum(book.stage_calls), 0.0, final=False),
+                                **self.route_kw)
+            todo = sorted({c.node for c in route.visits if c.node not in book.verified[c.poi_index]})
+            if not todo:
+                break
+            todo = sorted(set(todo) | set(book.speculative(route, len(todo))))
+            before = vlm.usage.calls
+            book.verify(vlm, todo, self.request)
+            book.stage_calls.append(vlm.usage.calls - before)
+        else:  # pragma: no cover - every round verifies or rejects at least one prospect
+            raise RuntimeError("lazy verification did not settle")
+        self.seconds += time.perf_counter() - t0
+        perception = book.perception(sum(book.stage_calls), self.seconds, final=True)  # its own calls only
+        perception.extra["refined_nodes"] = int(self.roadmap.n - self.n0)
+        perception.extra["evidence_state"] = book.state()
+        return self.roadmap, perception, build_route(scene, self.roadmap, perception, **self.route_kw)

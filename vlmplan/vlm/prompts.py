@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..relations import CLOSE_ENOUGH_TEXT, RELATION_NAMES, RELATION_TEXT
+from ..relations import CLOSE_ENOUGH_PHOTO_TEXT, CLOSE_ENOUGH_TEXT, RELATION_NAMES, RELATION_TEXT
 from ..task import POI, RELATIONS
 from .parse import JudgeReplyParser
 from .types import JudgeMode, JudgeQuery, Prompt
@@ -48,6 +48,19 @@ JUDGE_SYSTEM = (
     "Think briefly, then answer with JSON only."
 )
 
+PHOTO_SYSTEM = (
+    "You are the eyes of an inspection drone. You get one photo from the drone's inspection camera, "
+    "taken where the drone will be when it inspects the point of interest (POI) and aimed the way "
+    "the camera will be aimed. For each POI decide: (1) visible: is the POI clearly visible and "
+    "recognisable in the photo? (2) relation_ok: does the drone's position satisfy the asked "
+    "relation? The relations: "
+    + "; ".join(f"'{r}' = {RELATION_TEXT[r].replace(' in the -Z photo', '')}" for r in RELATION_NAMES) + ". "
+    + CLOSE_ENOUGH_PHOTO_TEXT + " "
+    "(3) for a visible POI, box: where it is in the photo, as [x0, y0, x1, y1] fractions of the "
+    "photo's width and height (0 to 1, from the top-left corner). Think briefly, then answer with JSON only."
+)
+"""The system text for one photo from the flown camera (vlmplan.flown_check) instead of six views."""
+
 JUDGE_EXAMPLES = [
     ("over", True, "the boat fills the centre of the -Z photo, seen from directly above"),
     ("over", False, "the boat is in the +X photo at eye level, not below the drone"),
@@ -79,24 +92,36 @@ def _examples_text() -> str:
 
 
 def judge_prompt(pois: Sequence[POI], image: np.ndarray, request: str | None = None,
-                 shows: str | None = None) -> Prompt:
+                 shows: str | None = None, photo: bool = False) -> Prompt:
     """The judge prompt for ``pois`` about ``image``; ``shows``: what the image shows
-    (:func:`views_asked`), which then keys the prompt instead of the pixels."""
+    (:func:`views_asked`), which then keys the prompt instead of the pixels. ``photo``: the image
+    is one photo from the flown camera (:data:`PHOTO_SYSTEM`), not the six-view composite."""
     asked = [{"name": p.name, "relation": p.relation} for p in pois]
     req = f"The user's request: {json.dumps(request)}\n" if request else ""
     schema = ('{"pois": [{"name": "<as asked>", "visible": true|false, "relation_ok": true|false, '
               '"best_view": "+X|-X|+Y|-Y|+Z|-Z", "box": [x0, y0, x1, y1], "reason": "<short>"}]}')
     user = (f"{_examples_text()}\n\n{req}POIs to judge from this point: {json.dumps(asked)}\n"
             f"Answer with JSON only, one entry per POI: {schema}")
-    return Prompt(JUDGE_SYSTEM, user, (image,), kind="judge", asked=(shows,) if shows else ())
+    return Prompt(PHOTO_SYSTEM if photo else JUDGE_SYSTEM, user, (image,), kind="judge",
+                  asked=(shows,) if shows else ())
 
 
 def views_image(views: Sequence, size: int = 512) -> np.ndarray:
-    """The composite of the six views, each resized to size x size (the image sent to the model)."""
+    """The composite of the six views, each resized to size x size (the image sent to the model);
+    one view (a photo from the flown camera) is sent alone, its longer side resized to ``size``."""
     from ..render import View, composite
 
     if len(views) and not isinstance(views[0], View):  # already an image (an array has no truth value)
         return np.asarray(views, np.uint8)
+    if len(views) == 1:
+        rgb = views[0].rgb
+        h, w = rgb.shape[:2]
+        if max(h, w) == size:
+            return np.ascontiguousarray(rgb)
+        import cv2
+
+        scale = size / max(h, w)
+        return cv2.resize(rgb, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA)
     if views[0].rgb.shape[0] != size:
         import cv2
 
@@ -138,4 +163,5 @@ def judge_calls(query: JudgeQuery, mode: JudgeMode = "batched",
     image = views_image(query.views, image_size)
     shows = views_asked(query.views, image_size)
     groups = [tuple(query.pois)] if mode == "batched" else [(p,) for p in query.pois]
-    return [(judge_prompt(g, image, query.request, shows), JudgeReplyParser(g)) for g in groups]
+    photo = len(query.views) == 1
+    return [(judge_prompt(g, image, query.request, shows, photo), JudgeReplyParser(g)) for g in groups]

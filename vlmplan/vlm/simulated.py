@@ -26,6 +26,10 @@ then makes mistakes that behave like a model's rather than like coin flips:
     edge for over, the box faces for inside and around, the 45-degree cone and the front face
     for in_front, and the inspection range for all), ``r`` the bounding radius.
 
+* **another picture, another question**: asked about one photo from the flown camera
+  (vlmplan.flown_check) instead of the six views, the judge draws its errors from fields of their
+  own (the question's key gains ``|photo``), with the same difficulty: a real model looking at
+  a different picture of the same place errs where the place is hard, not in the same way.
 * **visibility errors too**: a visible object is missed where
   ``u_vis(x) < min(miss_scale * e * h_vis(x), max_error)``, ``h_vis = w_base + w_size * size +
   w_occlusion * occlusion`` (small, far and occluded objects are missed more often), ``e`` the
@@ -57,7 +61,7 @@ from scipy.special import ndtr
 
 from ..errors import UnknownBackend
 from ..truth import apparent_size_deg, visible_pixels
-from ..relations import Box, RelationConfig, box_distance, inspect_range
+from ..relations import Box, RelationConfig, inspect_range, relation_margin
 from ..task import POI
 from .base import Judgement
 from .oracle import OracleConfig, OracleJudge
@@ -169,40 +173,6 @@ class SmoothField:
         return ndtr(self.gaussian(points))
 
 
-def relation_margin(points: np.ndarray, box, relation: str, cfg: RelationConfig = RelationConfig()) -> np.ndarray:
-    """(n,) metres: signed distance-like margin to the relation's decision boundary, > 0 where
-    the relation holds and < 0 where it fails (vlmplan.relations.relation_holds), small near the
-    boundary: the minimum of the slacks of the constraints that make up the relation."""
-    b = Box.of(box)
-    p = np.atleast_2d(np.asarray(points, float))
-    lo, hi = b.bounds
-    v = p - b.center
-    dist = np.linalg.norm(v, axis=1)
-    s_range = inspect_range(b, cfg) - dist
-    depth = np.minimum(p - lo, hi - p).min(axis=1)  # > 0 inside the box
-    if relation == "arbitrary":
-        return s_range
-    if relation == "inside":
-        return np.minimum(depth, s_range)
-    if relation == "around":
-        out = np.where(depth > 0, -depth, box_distance(p, b.bounds))
-        return np.minimum(out, s_range)
-    if relation == "over":
-        grow = cfg.footprint_growth * (hi[:2] - lo[:2])
-        fp = np.minimum(p[:, :2] - (lo[:2] - grow), (hi[:2] + grow) - p[:, :2]).min(axis=1)
-        return np.minimum(np.minimum(p[:, 2] - hi[2], fp), s_range)
-    if relation == "in_front":
-        if b.front is None:
-            raise ValueError("in_front is undefined for a box without a front direction")
-        f = b.front / np.linalg.norm(b.front)
-        along = v @ f
-        ext = float(np.abs(f) @ (0.5 * b.size))
-        ang = np.arccos(np.clip(along / np.maximum(dist, 1e-12), -1.0, 1.0))
-        cone = dist * np.sin(np.clip(np.radians(cfg.front_half_angle_deg) - ang, -np.pi / 2, np.pi / 2))
-        return np.minimum(np.minimum(along - ext, cone), s_range)
-    raise ValueError(f"unknown relation {relation!r}; valid: over, inside, in_front, around, arbitrary")
-
-
 def unoccluded_pixels(points: np.ndarray, box, view_hw: tuple[int, int], n_views: int = 6) -> np.ndarray:
     """(n,) pixels the box would cover in the six 90-degree views from each point (n, 3) with
     nothing in front of it: its solid angle (projected area / distance squared, at most the
@@ -297,13 +267,16 @@ class SimulatedJudge(OracleJudge):
         return SimProbabilities(min(k * h, cap), miss, halluc, h)
 
     def answer(self, obj, relation: str, position, pixels_per_view, view_hw: tuple[int, int],
-               truth: Judgement) -> Judgement:
-        """``truth`` (the oracle's Judgement) with this judge's errors at ``position``."""
+               truth: Judgement, photo: bool = False) -> Judgement:
+        """``truth`` (the oracle's Judgement) with this judge's errors at ``position``. ``photo``:
+        the question is about one photo from the flown camera, not the six views: another
+        picture, so its own error fields (the same difficulty)."""
         pix = np.asarray(pixels_per_view, int)
         pr = self.probabilities(obj, relation, position, int(pix.sum()), view_hw, int(pix.max()))
         x = np.asarray(position, float)[None]
-        wrong_rel = bool(self.field(obj, relation)(x)[0] < pr.relation)
-        u_vis = float(self.field(obj, "visible")(x)[0])
+        kind = "|photo" if photo else ""
+        wrong_rel = bool(self.field(obj, relation + kind)(x)[0] < pr.relation)
+        u_vis = float(self.field(obj, "visible" + kind)(x)[0])
         wrong_vis = u_vis < (pr.miss if truth.visible else pr.hallucinate)
         notes = [n for n, w in (("relation", wrong_rel), ("visibility", wrong_vis)) if w]
         visible = truth.visible != wrong_vis
@@ -315,7 +288,7 @@ class SimulatedJudge(OracleJudge):
         j = super().truth(views, poi, scene)
         obj = scene.object(poi.name)
         return self.answer(obj, poi.relation, views[0].camera.position, visible_pixels(views, obj.index),
-                           views[0].object_id.shape, j)
+                           views[0].object_id.shape, j, photo=len(views) == 1)
 
 
 def error_scales(model: str) -> dict[str, float]:

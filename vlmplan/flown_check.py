@@ -1,0 +1,95 @@
+"""The check from the camera that will fly: after Stage III, ask the judge once per POI about the
+picture the flown camera will take at its visit.
+
+Stage I judges six axis-aligned views from a roadmap node; the flight then smooths the route,
+optimises a trajectory through it and aims one camera of a narrower field of view at each POI
+(vlmplan.orient). What the inspection gets is that one picture, from the flown pose. So once the
+trajectory and the camera schedule exist, each POI's keyframe is rendered from the flown position
+and direction at its visit time (``PlanConfig.keyframe_size``, ``keyframe_fov_deg``: the camera
+the metrics grade) and the judge is asked about it once, as a single photo
+(vlmplan.vlm.prompts.PHOTO_SYSTEM), in the POI's relation.
+
+The answer is evidence, not a verdict (vlmplan.evidence: another picture of the same viewpoint, an
+independent answer with the judge's rates). A 'no' lowers the confidence of the node that served
+the visit; lazy verification (vlmplan.verify.LazyVerifier) then routes again, asking more where
+it must, and the flight is rebuilt; at most ``PlanConfig.flown_replans`` times. A replanned flight
+is checked again, except a POI whose visit passed, is served from the same node and is flown
+within 2% of a roadmap spacing of the checked pose (``pipeline.SAME_VISIT_FRAC``: its picture is
+the same, and asking again would count one answer twice). A POI whose latest check still says no is reported (plan.json
+``flown_check``, a warning), never hidden.
+
+With the oracle the check is ground truth at the flown pose; with a real judge it is one more
+answer that may be wrong. Uses no annotations beyond the judge's answers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .metrics import keyframe_camera
+from .render import View, render_many
+from .scene import Scene
+from .task import POI
+from .vlm import VLM, Judgement, JudgeQuery
+
+
+@dataclass(frozen=True)
+class FlownAnswer:
+    """The judge's answer about one POI's flown keyframe."""
+
+    poi: str
+    round: int
+    """0 for the first plan's check, r after the r-th replan."""
+    node: int | None
+    """The roadmap node whose candidate served the visit (None for a plan without one)."""
+    position: tuple[float, float, float]
+    """The flown camera position at the visit, metres."""
+    visible: bool
+    relation_ok: bool
+    reason: str = ""
+
+    @property
+    def yes(self) -> bool:
+        return self.visible and self.relation_ok
+
+    def to_dict(self) -> dict:
+        return {"poi": self.poi, "round": self.round, "node": self.node,
+                "position": [round(float(x), 4) for x in self.position], "visible": self.visible,
+                "relation_ok": self.relation_ok, "yes": self.yes, "reason": self.reason[:200]}
+
+
+def flown_views(scene: Scene, positions: np.ndarray, directions: np.ndarray, size: tuple[int, int] = (512, 384),
+                fov_y_deg: float = 50.0) -> list[View]:
+    """One keyframe per visit: the camera at ``positions`` (k, 3) metres looking along ``directions``
+    (k, 3), ``size`` (width, height) pixels, ``fov_y_deg`` vertical field of view."""
+    cams = [keyframe_camera(p, d, size, fov_y_deg) for p, d in zip(np.asarray(positions, float),
+                                                                    np.asarray(directions, float))]
+    return render_many(scene, cams, names=["camera"] * len(cams)) if cams else []
+
+
+def check_flown(scene: Scene, pois: Sequence[POI], vlm: VLM, positions: np.ndarray, directions: np.ndarray,
+                size: tuple[int, int] = (512, 384), fov_y_deg: float = 50.0,
+                request: str | None = None) -> list[Judgement]:
+    """Per POI of ``pois`` (in order; positions and directions (k, 3) each), the judge's answer
+    about its flown keyframe: one call per POI (each has its own picture), concurrently where the
+    backend allows. No POI, no call."""
+    if not len(pois):
+        return []
+    views = flown_views(scene, positions, directions, size, fov_y_deg)
+    queries = [JudgeQuery((v,), (p,), request, tuple(float(x) for x in pos))
+               for p, v, pos in zip(pois, views, np.asarray(positions, float))]
+    answers = vlm.judge_many(queries, scene=scene if vlm.needs_scene else None, mode="per_poi")
+    return [a[0] for a in answers]
+
+
+def flown_warnings(answers: list[FlownAnswer]) -> list[str]:
+    """One line per POI whose latest flown check said no."""
+    last: dict[str, FlownAnswer] = {}
+    for a in answers:
+        last[a.poi] = a
+    return [f"flown check: the judge says the camera's picture at {a.poi!r}'s visit does not show it "
+            f"{'in its relation' if a.visible else 'at all'} after {a.round} replan(s); check that visit"
+            for a in last.values() if not a.yes]
