@@ -49,6 +49,25 @@ def test_results_resume_and_failures(tmp_path):
     assert calls.read_text().split() == ["0", "1", "2", "3", "4", "3"]
 
 
+def refusing(spec: RunSpec) -> RunResult:
+    """A stand-in run the planner refuses for seed 1 (a result with one line), else plans."""
+    with open(spec.config["calls"], "a") as f:
+        f.write(f"{spec.seed}\n")
+    if spec.seed == 1:
+        return RunResult({"status": "refused", "error": "NoCandidates: no roadmap node sees POI 'x'"})
+    return RunResult({"distance": 1.0})
+
+
+def test_a_refusal_is_a_result_that_a_rerun_keeps(tmp_path):
+    calls = tmp_path / "calls"
+    rep = run_sweep(_specs(calls, range(3)), refusing, tmp_path / "out", SweepConfig(progress=False))
+    assert [r["status"] for r in rep.rows] == ["ok", "refused", "ok"] and rep.failed == 0
+    assert rep.rows[1]["error"].startswith("NoCandidates")
+    rep2 = run_sweep(_specs(calls, range(3)), refusing, tmp_path / "out", SweepConfig(progress=False))
+    assert (rep2.ran, rep2.skipped) == (0, 3) and [r["status"] for r in rep2.rows] == ["ok", "refused", "ok"]
+    assert calls.read_text().split() == ["0", "1", "2"]
+
+
 def test_local_pool_gives_the_same_rows(tmp_path):
     calls = tmp_path / "calls"
     rep = run_sweep(_specs(calls, range(4)), square, tmp_path / "out", SweepConfig(workers=2, progress=False))

@@ -39,6 +39,22 @@ def test_csv_one_row_per_run_and_markdown_names_failures_and_paper_rows():
     rows = list(csv.DictReader(io.StringIO(to_csv(ROWS))))
     assert len(rows) == len(ROWS) and rows[-1]["status"] == "failed" and rows[-1]["error"] == "Boom: no"
     md = to_markdown(ROWS, "baselines", ["oracle-waypoints", "prm-vlm", "ours"], "sim:gpt-4o")
-    assert "| prm-vlm | 2/3 |" in md and "PRM+VLM" in md and "47192.9" in md
-    assert "Failed runs (1)" in md and "not a real VLM" in md
+    assert "| prm-vlm | 2/3 | 0 | 1 |" in md and "PRM+VLM" in md and "47192.9" in md
+    assert "Refused or failed runs (1)" in md and "not a real VLM" in md
     assert "13.33 / 18.06" in md  # distance ratio to ours: ours / the paper's
+
+
+def test_poi_success_pools_intended_pois_and_counts_refusals():
+    """Served intended POIs over all intended POIs of planned and refused runs; a failed run (a
+    crash, tried again by the next rerun) is not graded; a run without an intended task neither."""
+    rows = [_row("ours", 0, 10.0, 4, intended_pois=3, intended_served=3),
+            _row("ours", 1, 20.0, 6, intended_pois=1, intended_served=0),
+            _row("ours", 2, None, None, status="refused", intended_pois=2, intended_served=0),
+            _row("ours", 3, None, None, status="failed"),
+            _row("ours", 4, 30.0, 5, intended_pois=None, intended_served=None)]
+    s = summarize(rows, ["ours"])["ours"]
+    assert (s["runs"], s["ok"], s["refused"], s["failed"]) == (5, 3, 1, 1)
+    assert s["poi_success"]["mean"] == 3 / 6 and s["poi_success"]["n"] == 6  # not the mean of 1.0, 0.0, 0.0
+    assert s["distance"]["mean"] == 20.0  # planned runs only
+    md = to_markdown(rows, "ablation", ["ours"], "oracle")
+    assert "| ours | 3/5 | 1 | 1 |" in md and "0.5000" in md and "POI success" in md

@@ -19,8 +19,9 @@ from collections.abc import Sequence
 from functools import lru_cache
 from pathlib import Path
 
-from ..errors import ConfigError
+from ..errors import ConfigError, VlmplanError
 from ..plan_config import ABLATIONS, PlanConfig
+from .grading import grade_plan, grade_refused, intended_task
 from .requests import generate_requests
 from .sweep import RunResult, RunSpec, SweepConfig, run_sweep
 from .tables import write_tables
@@ -115,14 +116,38 @@ def task_of(spec: RunSpec):
     return Task.from_dict(spec.task) if spec.task is not None else None
 
 
-def plan_row(metrics: dict, seconds: float, extra: dict | None = None) -> dict:
-    """The table row of a run from its metrics (paper IV names)."""
+def plan_row(metrics: dict, seconds: float, extra: dict | None = None, graded: dict | None = None) -> dict:
+    """The table row of a run from its metrics (paper IV names) and, where the intended task is
+    known, its grade against it (vlmplan.eval.grading: ``intended_pois``, ``intended_served``,
+    ``poi_success``)."""
     vlm = metrics.get("vlm") or {}
     return {"kappa": metrics.get("kappa"), "jerk": metrics.get("jerk"), "steps": metrics.get("steps"),
             "distance": metrics.get("distance_m"), "duration": metrics.get("duration_s"),
             "clip": metrics.get("clip"), "vlm_calls": vlm.get("calls"),
             "poi_coverage": metrics.get("poi_coverage"), "relation_satisfaction": metrics.get("relation_satisfaction"),
-            "coverage_roadmap": metrics.get("coverage_roadmap"), "seconds": round(seconds, 3), **(extra or {})}
+            "coverage_roadmap": metrics.get("coverage_roadmap"), "seconds": round(seconds, 3),
+            **grade_columns(graded), **(extra or {})}
+
+
+def grade_columns(graded: dict | None) -> dict:
+    """The row's columns of a grade against the intended task (None: nothing known)."""
+    if graded is None:
+        return {"intended_pois": None, "intended_served": None, "poi_success": None}
+    return {"intended_pois": graded["pois"], "intended_served": graded["served"], "poi_success": graded["success"]}
+
+
+def intended_of(spec: RunSpec, scene):
+    """The run's intended task (vlmplan.eval.grading.intended_task)."""
+    return intended_task(scene, spec.request, spec.task, spec.intended)
+
+
+def refused(spec: RunSpec, scene, error: Exception, seconds: float) -> RunResult:
+    """The row of a run the planner refused with one line (NoCandidates, an extraction it cannot
+    make, ...): a result, not a crash. Its intended POIs all count as failures."""
+    line = f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}".strip()
+    graded = grade_refused(intended_of(spec, scene), scene)
+    return RunResult({"status": "refused", "error": line, "seconds": round(seconds, 3), **grade_columns(graded)},
+                     None)
 
 
 def run_ablation(spec: RunSpec) -> RunResult:
@@ -132,13 +157,17 @@ def run_ablation(spec: RunSpec) -> RunResult:
     t0 = time.perf_counter()
     scene = cached_scene(spec.scene)
     vlm = judge_for(spec, low_resolution=spec.variant == "low_resolution")
-    p = plan(scene, request=spec.request, task=task_of(spec), vlm=vlm, config=run_config(spec), seed=spec.seed,
-             progress=False, segmenter=spec.segmenter)
+    try:
+        p = plan(scene, request=spec.request, task=task_of(spec), vlm=vlm, config=run_config(spec), seed=spec.seed,
+                 progress=False, segmenter=spec.segmenter)
+    except VlmplanError as e:
+        return refused(spec, scene, e, time.perf_counter() - t0)
+    graded = grade_plan(scene, intended_of(spec, scene), p)
     data = p.to_dict()
     data["eval"] = {"variant": spec.variant, "request_id": spec.request_id, "intended": spec.intended,
-                    "judge_image_size": getattr(vlm, "image_size", None)}
+                    "judge_image_size": getattr(vlm, "image_size", None), "graded_intended": graded}
     return RunResult(plan_row(p.metrics, time.perf_counter() - t0,
-                              {"judge_image_size": getattr(vlm, "image_size", None)}), data)
+                              {"judge_image_size": getattr(vlm, "image_size", None)}, graded), data)
 
 
 def ablate(scenes: Sequence[str], vlm: str, out: str | Path, variants: Sequence[str] = TABLE_II_VARIANTS,

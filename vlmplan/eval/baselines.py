@@ -28,12 +28,13 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..errors import ConfigError, InfeasibleRoute
+from ..errors import ConfigError, InfeasibleRoute, VlmplanError
 from ..geometry import collider
 from ..metrics import ground_truth_visits, integrated_jerk, mean_curvature
 from ..render import VIEW_DIRS
 from ..relations import Box, relation_truth
-from .ablate import cached_scene, judge_for, make_specs, plan_row, run_config, task_of
+from .ablate import cached_scene, intended_of, judge_for, make_specs, plan_row, refused, run_config, task_of
+from .grading import grade_intended, grade_plan
 from .sweep import RunResult, RunSpec, SweepConfig, run_sweep
 from .tables import write_tables
 
@@ -66,7 +67,10 @@ def run_baseline(spec: RunSpec) -> RunResult:
     if spec.variant not in BASELINES:
         raise ConfigError(f"unknown baseline {spec.variant!r}; valid: {', '.join(BASELINES)}")
     if spec.variant == "prm-vlm":
-        return _prm_vlm(spec, t0)
+        try:
+            return _prm_vlm(spec, t0)
+        except VlmplanError as e:
+            return refused(spec, cached_scene(spec.scene), e, time.perf_counter() - t0)
     scene = cached_scene(spec.scene)
     config = run_config(spec, "full")
     select = None
@@ -77,11 +81,16 @@ def run_baseline(spec: RunSpec) -> RunResult:
         vlm = judge_for(spec)
         if spec.variant == "greedy":
             config = dataclasses.replace(config, route_method="greedy")
-    p = plan(scene, request=spec.request, task=task_of(spec), vlm=vlm, config=config, seed=spec.seed,
-             progress=False, segmenter=spec.segmenter, select=select)
+    try:
+        p = plan(scene, request=spec.request, task=task_of(spec), vlm=vlm, config=config, seed=spec.seed,
+                 progress=False, segmenter=spec.segmenter, select=select)
+    except VlmplanError as e:
+        return refused(spec, scene, e, time.perf_counter() - t0)
+    graded = grade_plan(scene, intended_of(spec, scene), p)
     data = p.to_dict()
-    data["eval"] = {"baseline": spec.variant, "request_id": spec.request_id, "intended": spec.intended}
-    return RunResult(plan_row(p.metrics, time.perf_counter() - t0), data)
+    data["eval"] = {"baseline": spec.variant, "request_id": spec.request_id, "intended": spec.intended,
+                    "graded_intended": graded}
+    return RunResult(plan_row(p.metrics, time.perf_counter() - t0, graded=graded), data)
 
 
 def stage_one(scene, spec: RunSpec, config):
@@ -177,6 +186,7 @@ def _prm_vlm(spec: RunSpec, t0: float) -> RunResult:
     cum = np.concatenate([[0.0], np.cumsum(seg)])
     visit_t = {p.name: float(cum[_index_of(path, firsts[i].position)]) for i, p in enumerate(task.pois)}
     metrics["order_satisfied"] = order_satisfied(task, visit_t)
+    gt = None
     if scene.objects:
         gt = ground_truth_visits(scene, task, visit_pos, visit_dir, config.keyframe_size, config.keyframe_fov_deg)
         known = [g for g in gt if g["seen"] is not None]
@@ -191,7 +201,10 @@ def _prm_vlm(spec: RunSpec, t0: float) -> RunResult:
             "metrics": metrics, "vlm": metrics["vlm"],
             "eval": {"baseline": "prm-vlm", "request_id": spec.request_id, "intended": spec.intended,
                      "candidates_visited": len(order)}}
-    return RunResult(plan_row(metrics, time.perf_counter() - t0), data)
+    intended = intended_of(spec, scene)
+    graded = None if intended is None else grade_intended(scene, intended, task, gt, visit_pos, visit_t)
+    data["eval"]["graded_intended"] = graded
+    return RunResult(plan_row(metrics, time.perf_counter() - t0, graded=graded), data)
 
 
 def _direction(c) -> np.ndarray:

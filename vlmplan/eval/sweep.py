@@ -5,8 +5,10 @@ A sweep is a list of :class:`RunSpec` (plain, picklable) and a module-level func
 node). The driver writes each run's result as it finishes, atomically, under
 ``out/runs/<spec.key>/`` (``result.json``, the table row, and ``plan.json`` when the run made
 one); a rerun with the same ``out`` skips every run whose ``result.json`` says ``ok``, so a
-killed sweep resumes where it stopped. A run that raises is recorded with its one-line error
-(``status: failed``) and the sweep goes on; failed runs are tried again by the next rerun.
+killed sweep resumes where it stopped. A run the planner refuses with one line (NoCandidates, an
+extraction it cannot make) is a result (``status: refused``, kept by a rerun: the tables count it);
+a run that raises anything else is recorded with its one-line error (``status: failed``) and the
+sweep goes on; failed runs are tried again by the next rerun.
 
 Workers write nothing themselves: results travel back to the driver, so a Ray cluster needs no
 shared disk. VLM replies of prompted backends are cached on disk by the backend (the
@@ -27,6 +29,9 @@ from pathlib import Path
 from typing import Literal
 
 from ..errors import ConfigError
+
+FINISHED = ("ok", "refused")
+"""Row statuses a rerun keeps (a refusal is the planner's answer; a failure is tried again)."""
 
 Executor = Literal["local", "ray"]
 EXECUTORS = ("local", "ray")
@@ -143,12 +148,12 @@ def result_path(out: Path, spec: RunSpec) -> Path:
 
 
 def finished_row(out: Path, spec: RunSpec) -> dict | None:
-    """The row of a run already finished successfully under ``out``, else None."""
+    """The row of a run already finished (planned or refused) under ``out``, else None."""
     try:
         row = json.loads(result_path(out, spec).read_text())
     except (FileNotFoundError, json.JSONDecodeError):
         return None
-    return row if row.get("status") == "ok" else None
+    return row if row.get("status") in FINISHED else None
 
 
 def base_row(spec: RunSpec) -> dict:
@@ -160,7 +165,7 @@ def guarded(fn: Callable[[RunSpec], RunResult], spec: RunSpec) -> RunResult:
     """``fn(spec)``, with any error turned into a failed row carrying its one-line message."""
     try:
         res = fn(spec)
-        res.row = {**base_row(spec), **res.row, "status": "ok", "error": ""}
+        res.row = {**base_row(spec), "status": "ok", "error": "", **res.row}  # "refused" rows say so themselves
         return res
     except Exception as e:  # noqa: BLE001: a failed run is recorded, the sweep goes on
         line = f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}".strip()
@@ -200,7 +205,7 @@ def run_sweep(specs: Sequence[RunSpec], fn: Callable[[RunSpec], RunResult], out:
         runner = {"local": _run_local, "ray": _run_ray}[config.executor]
         for spec, res in runner(todo, fn, config):
             rows[spec.key] = _record(out, spec, res)
-            failed += res.row.get("status") != "ok"
+            failed += res.row.get("status") not in FINISHED
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(failed=failed)

@@ -2,8 +2,11 @@
 standard deviation per variant, the paper's rows beside ours, ratios to a reference row) and a
 figure.
 
-Means are over the runs that finished (``status == ok``) and over the rows where a metric exists
+Means are over the runs that planned (``status == ok``) and over the rows where a metric exists
 (CLIP needs local weights; ground-truth metrics need annotated objects); ``n`` says how many.
+**POI success** is graded against the intended task (vlmplan.eval.grading) over *every* run that
+finished, refused ones included: the served intended POIs of all of them over all their intended
+POIs, so a refusal or a dropped POI costs what it costs a user.
 Ratios are of means (``mean(variant) / mean(reference)``), for ours and for the paper's rows.
 The paper's numbers are copied from its Tables II and III; its distances are in its scenes'
 mesh units, so compare ratios, not raw distances.
@@ -23,12 +26,13 @@ from ..atomic import replacing, write_text
 
 CSV_COLUMNS = ("scene", "request", "variant", "seed", "vlm", "status", "error", "kappa", "jerk", "steps", "distance",
                "duration", "clip", "vlm_calls", "poi_coverage", "relation_satisfaction", "coverage_roadmap",
-               "seconds", "judge_image_size")
+               "intended_pois", "intended_served", "poi_success", "seconds", "judge_image_size")
 SUMMARY_METRICS = ("kappa", "jerk", "steps", "distance", "duration", "clip", "vlm_calls", "poi_coverage",
-                   "relation_satisfaction", "seconds")
+                   "relation_satisfaction", "poi_success", "seconds")
 LABELS = {"kappa": "κ (1/m)", "jerk": "J", "steps": "steps", "distance": "distance (m)", "duration": "duration (s)",
           "clip": "CLIP", "vlm_calls": "VLM calls", "poi_coverage": "POI coverage",
-          "relation_satisfaction": "relation sat.", "seconds": "seconds"}
+          "relation_satisfaction": "relation sat.", "poi_success": "POI success (intended, refusals count)",
+          "seconds": "seconds"}
 
 TABLE_II = {  # paper Table II (CLIP: the ViT-B/16 figure, as Table III's "Ours")
     "full": {"kappa": 0.39, "jerk": 0.0036, "steps": 26.75, "distance": 2612.85, "clip": 0.2959},
@@ -73,8 +77,15 @@ def summarize(rows: Sequence[dict], variants: Sequence[str] | None = None,
     for v in variants:
         mine = [r for r in rows if r.get("variant") == v]
         entry = {"runs": len(mine), "ok": sum(r.get("status") == "ok" for r in mine),
-                 "failed": sum(r.get("status") != "ok" for r in mine)}
+                 "refused": sum(r.get("status") == "refused" for r in mine),
+                 "failed": sum(r.get("status") not in ("ok", "refused") for r in mine)}
+        graded = [r for r in mine if r.get("status") in ("ok", "refused") and r.get("intended_pois")]
+        pois = sum(int(r["intended_pois"]) for r in graded)
+        entry["poi_success"] = {"mean": sum(int(r["intended_served"]) for r in graded) / pois if pois else float("nan"),
+                                "sd": float("nan"), "n": pois}
         for m in metrics:
+            if m == "poi_success":
+                continue  # pooled over POIs above, not a mean of per-run fractions
             x = _values(rows, v, m)
             entry[m] = {"mean": float(x.mean()) if x.size else float("nan"),
                         "sd": float(x.std(ddof=1)) if x.size > 1 else float("nan"), "n": int(x.size)}
@@ -118,13 +129,14 @@ def to_markdown(rows: Sequence[dict], name: str, variants: Sequence[str], vlm: s
     requests = sorted({(r["scene"], r["request"]) for r in rows})
     seeds = sorted({r["seed"] for r in rows})
     lines = [f"## {'Table II: ablations' if name == 'ablation' else 'Table III: baselines'} (judge `{vlm}`)", "",
-             f"Ours: mean ± sd over finished runs; {len(scenes)} scene(s) ({', '.join(scenes)}), "
-             f"{len(requests)} request(s), {len(seeds)} seed(s) per variant.", ""]
+             f"Ours: mean ± sd over planned runs; {len(scenes)} scene(s) ({', '.join(scenes)}), "
+             f"{len(requests)} request(s), {len(seeds)} seed(s) per variant. POI success: intended POIs served "
+             "over all intended POIs of planned and refused runs (graded by the scene's annotations).", ""]
     cols = [m for m in SUMMARY_METRICS if any(summ[v][m]["n"] for v in summ)]
-    lines.append("| variant | runs ok | " + " | ".join(LABELS[m] for m in cols) + " |")
-    lines.append("|---|---|" + "---|" * len(cols))
+    lines.append("| variant | planned | refused | failed | " + " | ".join(LABELS[m] for m in cols) + " |")
+    lines.append("|---|---|---|---|" + "---|" * len(cols))
     for v, e in summ.items():
-        lines.append(f"| {v} | {e['ok']}/{e['runs']} | " +
+        lines.append(f"| {v} | {e['ok']}/{e['runs']} | {e['refused']} | {e['failed']} | " +
                      " | ".join(_fmt(e[m]["mean"], e[m]["sd"]) for m in cols) + " |")
     pcols = [m for m in ("kappa", "jerk", "steps", "distance", "clip") if any(m in r for r in table.values())]
     lines += ["", "The paper's rows (its scenes, mesh units; GPT-4o):", "",
@@ -144,7 +156,7 @@ def to_markdown(rows: Sequence[dict], name: str, variants: Sequence[str], vlm: s
                 f"{_fmt(ours[v][m])} / {_fmt(paper.get(v, {}).get(m, float('nan')))}" for m in rm) + " |")
     failed = [r for r in rows if r.get("status") != "ok"]
     if failed:
-        lines += ["", f"Failed runs ({len(failed)}):", ""]
+        lines += ["", f"Refused or failed runs ({len(failed)}):", ""]
         lines += [f"- {r['scene']}/{r['request']}/{r['variant']}/{r['seed']}: {r.get('error', '')}" for r in failed]
     if vlm == "oracle" or vlm.startswith("sim:"):
         lines += ["", f"Judge `{vlm}`: ground truth{' with simulated errors' if vlm.startswith('sim:') else ''}, "

@@ -2,10 +2,12 @@
 
 For every built-in request (or those of ``--scene``), every seed and every judge, one plan under
 each evidence policy (``combined``, the evidence model of vlmplan.evidence, and ``single``, one
-answer decides), then per POI, from the scene's annotations (vlmplan.metrics.ground_truth_visits,
-the paper's IV-A definitions): is it **served**, i.e. does its relation hold at the visit and does
-the flown keyframe see it. A refused plan counts: each of its POIs is a failure, and the table
-has a column of refusals. A POI that does not resolve to an annotated object is a failure too.
+answer decides), then per POI of the **intended** task (the rule parser's reading of the built-in
+request; vlmplan.eval.grading), from the scene's annotations (the paper's IV-A definitions): is it
+**served**, i.e. does the plan visit that object, does the intended relation hold at the visit and
+does the flown keyframe see it. A refused plan counts: each of its POIs is a failure, and the
+table has a column of refusals. A POI the plan dropped or does not resolve to an annotated object
+is a failure too.
 
 The judges are simulated (``sim:*``: the oracle with errors calibrated to Table I) or the oracle:
 these are figures of the planner under a stand-in's errors, never a model's. The default
@@ -65,6 +67,7 @@ def run_robustness(scenes: Sequence[str] | None = None, seeds: int = 3, vlms: Se
     from ..scenes import load_scene, scene_names
     from ..errors import VlmplanError
     from ..segment import default_segmenter_spec
+    from ..eval.grading import grade_plan, intended_task
 
     for p in policies:
         if p not in EVIDENCE_POLICIES:
@@ -77,23 +80,19 @@ def run_robustness(scenes: Sequence[str] | None = None, seeds: int = 3, vlms: Se
         scene = load_scene(name)
         cfg = PlanConfig.from_dict({"roadmap": {"n_samples": int(n_samples)},
                                     "perceive": {"render_size": int(render_size), "evidence": pol}})
-        n_pois = 0
+        intended = intended_task(scene, scene.requests[i])
         t0 = time.perf_counter()
         try:
             p = plan(scene, scene.requests[i], vlm=v, config=cfg, seed=s, progress=False, segmenter=segmenter)
         except VlmplanError as e:  # a refusal is a row (its POIs failures), and the sweep goes on
-            from ..vlm.rules import parse_request
-
-            try:
-                n_pois = len(parse_request(scene.requests[i], [(a, o.name) for o in scene.objects
-                                                                for a in o.names]).pois)
-            except VlmplanError:
-                n_pois = 0
+            n_pois = len(intended.pois) if intended is not None else 0
             rows.append(RobustRow(v, segmenter or default_segmenter_spec(v), pol, name, i, s, False, n_pois, 0, 0, 0, 0,
                                   time.perf_counter() - t0, f"{type(e).__name__}: {e}"))
             continue
         visits = p.to_dict()["visits"]
-        rows.append(RobustRow(v, p.segmenter, pol, name, i, s, True, len(p.task.pois), served_pois(p),
+        graded = grade_plan(scene, intended, p)
+        n_pois, served = (graded["pois"], graded["served"]) if graded else (len(p.task.pois), served_pois(p))
+        rows.append(RobustRow(v, p.segmenter, pol, name, i, s, True, n_pois, served,
                               sum(1 for x in visits if x.get("low_confidence")), p.metrics["vlm"]["calls"],
                               p.metrics["vlm"]["rounds"], time.perf_counter() - t0))
     return rows
