@@ -90,3 +90,21 @@ def test_soak_command_writes_each_result_and_resumes(tmp_path, capsys):
     assert main(args) == 0
     assert "(1 resumed from disk)" in capsys.readouterr().out
     assert json.loads(files[1].read_text())["case"]["index"] == 1
+
+
+def test_a_visit_the_judge_said_no_to_is_a_problem_unless_marked_low_confidence():
+    from types import SimpleNamespace as NS
+
+    from vlmplan.task import POI, Task
+    from vlmplan.vlm import Judgement
+
+    def plan_with(low: bool):
+        c = NS(poi="logo", poi_index=0, node=5, judgement=Judgement("logo", True, False, "no"), low_confidence=low)
+        traj = NS(start=np.zeros(3), end=np.zeros(3))
+        return NS(route=NS(visits=(c,), nodes=np.array([5])), task=Task((POI("logo", "in_front"),)),
+                  perception=NS(candidates=((c,),)), visit_times={"logo": 1.0},
+                  roadmap=NS(edges=np.zeros((0, 2), int), nodes=np.zeros((6, 3))), trajectory=traj,
+                  start=None, end=None)
+
+    assert soak.route_problems(plan_with(True)) == []
+    assert soak.route_problems(plan_with(False)) == ["logo visited at node 5, which the judge did not accept"]

@@ -10,7 +10,8 @@ Plan ``i`` draws, from ``np.random.default_rng([seed, i])``: a built-in scene, a
    distances and ray parity; none of the certificate's code). ``collisions == 0`` proves the curve
    neither touches the mesh nor enters a solid; ``below_margin`` counts samples nearer than the
    promised clearance;
-2. **the route**: every POI visited once, at a node the judge accepted for it; ordered POIs in
+2. **the route**: every POI visited once, at a node the judge accepted for it (or, once the
+   evidence budget ran out, the most confident one, marked low-confidence); ordered POIs in
    order (route and flown visit times); consecutive route nodes joined by roadmap edges; take-off
    and landing where asked; for the rule-parsed judges, the extracted task is the generated one;
 3. **determinism**: the same inputs and seed planned again, on a freshly built scene, give the
@@ -187,7 +188,7 @@ def route_problems(p) -> list[str]:
         nodes = {x.node for x in p.perception.candidates[c.poi_index]}
         if c.node not in nodes:
             problems.append(f"{c.poi} visited at node {c.node}, not one of its candidates")
-        elif not c.judgement.yes:
+        elif not c.judgement.yes and not c.low_confidence:  # a low-confidence go-ahead is marked and warned
             problems.append(f"{c.poi} visited at node {c.node}, which the judge did not accept")
     ordered = [i for i in order if i < len(task.ordered)]
     if ordered != sorted(ordered):
