@@ -109,3 +109,37 @@ def test_speculation_trades_a_few_calls_for_fewer_rounds(toy_scene, roadmap, laz
     assert max(rounds) <= PerceiveConfig().speculate
     for c in rt_spec.visits:
         assert c.judgement.yes
+
+
+def test_noes_aim_new_viewpoints_at_a_front_no_roadmap_node_sees(toy_scene, monkeypatch):
+    """A roadmap without a single node in front of the sign, and no refinement: the oracle's noes
+    narrow the front belief (vlmplan.front_belief), and the viewpoints aimed at the fronts it leaves
+    possible (LazyVerifier._aim_at_fronts) give the sign a candidate in front of it."""
+    import dataclasses
+
+    from vlmplan.prm import Roadmap, extend_roadmap
+    from vlmplan.relations import Box, relation_holds
+    from vlmplan.task import POI, Task
+    from vlmplan.vlm.oracle import OracleJudge
+
+    full = build_roadmap(toy_scene, RoadmapConfig(n_samples=250))
+    sign = Box.of(toy_scene.object("sign"))
+    keep = full.nodes[~relation_holds(full.nodes, sign, "in_front")]
+    empty = dataclasses.replace(full, nodes=np.zeros((0, 3)), edges=np.zeros((0, 2), int), lengths=np.zeros(0))
+    roadmap, _ = extend_roadmap(toy_scene, empty, keep)
+    assert roadmap.n > 50 and not relation_holds(roadmap.nodes, sign, "in_front").any()
+    task = Task((POI("sign", "in_front"),))
+    _, p, rt = perceive_and_route(toy_scene, roadmap, task, OracleJudge(), PerceiveConfig(render_size=48),
+                                  refine_rounds=0, method="dp")
+    (visit,) = rt.visits
+    assert visit.node >= roadmap.n  # a viewpoint the roadmap did not have
+    assert relation_holds(visit.position[None], sign, "in_front")[0] and visit.judgement.yes
+    import vlmplan.verify as verify
+
+    monkeypatch.setattr(verify, "FRONT_AIM_ROUNDS", 0)  # control: without aiming nothing is in front
+    try:
+        _, _, rt0 = perceive_and_route(toy_scene, roadmap, task, OracleJudge(), PerceiveConfig(render_size=48),
+                                       refine_rounds=0, method="dp")
+        assert not relation_holds(rt0.visits[0].position[None], sign, "in_front")[0]
+    except verify.NoCandidates:
+        pass

@@ -34,8 +34,14 @@ belief), a visit must be a viewpoint the judge said yes to with confidence at le
 ``min_confidence``, and what an early box or answer ruled out comes back when the evidence
 changes. A POI whose judge said yes somewhere but never confidently, once it has had
 ``evidence_budget`` answers, goes ahead with its most confident viewpoint, marked
-low-confidence (plan.json, the warnings); one with accepted viewpoints stops asking then. A POI left without prospects gets refinement nodes as in
-:func:`vlmplan.perceive.refine` (around its located box, else near where the segmenter saw it).
+low-confidence (plan.json, the warnings); one with accepted viewpoints stops asking then. A POI
+left without prospects gets refinement nodes as in :func:`vlmplan.perceive.refine` (around its
+located box, for 'in front' aimed at the fronts its answers leave possible, else near where the
+segmenter saw it); an 'in front' POI the judge keeps turning down gets such aimed nodes before
+it runs out of prospects (:meth:`LazyVerifier._aim_at_fronts`). After Stage III the flown
+camera's answers come back through :meth:`LazyVerifier.add_flown` (vlmplan.flown_check): a 'no'
+is evidence against the node that served the visit and vetoes it, and :meth:`LazyVerifier.run`
+routes again.
 The ``vlm-box`` segmenter needs the judge's boxes, so it cannot run first: :func:`perceive_and_route`
 then falls back to the eager pass. Uses no annotations beyond the judge's and segmenter's answers.
 """
@@ -182,9 +188,10 @@ class _Book:
     def weigh(self) -> None:
         """'combined': every prospect's confidence from all the evidence so far (vlmplan.evidence),
         and from it, afresh each round, which prospects are accepted (asked, said yes, at
-        ``min_confidence``, and not turned down by the flown-camera check), which are out for this round (asked and short of it, or not asked and
-        with log-odds below the prior's by more than ``geometry_llr``: worse than a located box
-        that says no, i.e. ruled out by geometry or by 'no's nearby) and which stay open to ask."""
+        ``min_confidence``, and not turned down by the flown-camera check), which are out for this
+        round (asked and short of it, or not asked and with log-odds below the prior's by more
+        than ``geometry_llr``: worse than a located box that says no, i.e. ruled out by geometry or
+        by 'no's nearby) and which stay open to ask."""
         cfg, model = self.config, self.model
         floor = prior_log_odds(model) - model.geometry_llr  # below: worse than the located box saying no
         for j, p in enumerate(self.task.pois):
