@@ -260,3 +260,29 @@ def test_single_is_the_old_policy_and_marks_nothing(toy_scene):
     assert plan.perception.extra["evidence"] == "single" and plan.perception.extra["judge_rates"] is None
     with pytest.raises(vp.VlmplanError, match="evidence"):
         vp.PlanConfig.from_dict({"perceive": {"evidence": "maybe"}})
+
+
+def test_the_eager_pass_weighs_its_answers_too(toy_scene):
+    """lazy=False judges every gated node; under 'combined' its candidates are weighed by the same
+    evidence model (vlmplan.verify.weigh_eager), so the false yeses near the route drop out as in
+    the lazy pass, and under 'single' one answer still decides (the control)."""
+    roadmap, lies = _false_yes_nodes(toy_scene, build_roadmap(toy_scene, RoadmapConfig(n_samples=200)))
+
+    def visits(policy):
+        _, p, rt = perceive_and_route(toy_scene, roadmap, TASK, Liar(lies),
+                                      PerceiveConfig(render_size=SIZE, evidence=policy, lazy=False, gate=False),
+                                      "ground-truth", method="dp")
+        return rt, p
+
+    def lied_at(rt):
+        return [c.poi for c in rt.visits if np.min(np.linalg.norm(lies[c.poi] - c.position, axis=1)) < 1e-9]
+
+    single, ps = visits("single")
+    assert lied_at(single), "control: one answer per node takes a cheap false yes"
+    assert all(c.confidence is None for cs in ps.candidates for c in cs)
+    combined, pc = visits("combined")
+    assert lied_at(combined) == []
+    assert pc.extra["evidence"] == "combined" and pc.extra["judge_rates"]["source"] == "default"
+    for cs in pc.candidates:
+        assert all(c.confidence >= PerceiveConfig().min_confidence for c in cs) or \
+            (len(cs) == 1 and cs[0].low_confidence)

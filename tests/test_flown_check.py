@@ -51,9 +51,23 @@ def test_the_flown_keyframes_are_the_graded_camera(toy_scene, plain):
         assert np.allclose(v.camera.position, pos) and v.camera.fov_y_deg == 50.0
     judge = OracleJudge()
     answers = check_flown(toy_scene, TASK.pois, judge, plain.visit_positions, plain.visit_directions)
-    assert judge.usage.calls == len(TASK.pois)  # one photo, one call per POI
+    assert judge.usage.calls == len(TASK.pois)  # one photo, one call per POI (no segmenter: all asked)
     truth = ground_truth_visits(toy_scene, TASK, plain.visit_positions, plain.visit_directions)
-    assert [a.yes for a in answers] == [bool(g["seen"] and g["relation_ok"]) for g in truth]
+    assert [a.relation_ok for _, a in answers] == [g["relation_ok"] for g in truth]
+    assert all(a.visible for _, a in answers) and all(g["seen"] for g in truth)
+
+
+def test_a_keyframe_the_segmenter_does_not_find_the_poi_in_fails_without_a_call(toy_scene, plain):
+    from vlmplan.segment import make_segmenter
+
+    away = -np.asarray(plain.visit_directions)  # the camera turned around: the POIs are behind it
+    judge = OracleJudge()
+    answers = check_flown(toy_scene, TASK.pois, judge, plain.visit_positions, away,
+                          segmenter=make_segmenter("ground-truth"))
+    assert judge.usage.calls == 0 and all(s <= 0.5 and a is None for s, a in answers)
+    ok = check_flown(toy_scene, TASK.pois, judge, plain.visit_positions, plain.visit_directions,
+                     segmenter=make_segmenter("ground-truth"))
+    assert judge.usage.calls == len(TASK.pois) and all(s > 0.5 and a.yes for s, a in ok)
 
 
 def test_an_oracle_plan_passes_its_check_at_one_call_per_poi(plain):

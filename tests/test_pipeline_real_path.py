@@ -83,7 +83,9 @@ def test_unannotated_map_plans_with_a_real_judge(make, tmp_path):
         plan = vp.plan(scan, task=TASK, vlm="openai:oracle-stand-in", base_url=server.base_url, api_key="k",
                        segmenter="vlm-box", config=CONFIG, cache=False, progress=False)
         assert server.unknown_images == 0
-    assert plan.segmenter == "vlm-box" and plan.metrics["poi_coverage"] is None and not plan.warnings
+    assert plan.segmenter == "vlm-box" and plan.metrics["poi_coverage"] is None
+    # the stand-in is a model of unknown accuracy (0.8 assumed): a visit may be marked, nothing else
+    assert all(w.startswith("low confidence") and "eager pass" in w for w in plan.warnings), plan.warnings
     assert plan.trajopt.certified
     _grade(plan, twin)
 

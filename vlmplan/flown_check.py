@@ -7,7 +7,10 @@ optimises a trajectory through it and aims one camera of a narrower field of vie
 trajectory and the camera schedule exist, each POI's keyframe is rendered from the flown position
 and direction at its visit time (``PlanConfig.keyframe_size``, ``keyframe_fov_deg``: the camera
 the metrics grade) and the judge is asked about it once, as a single photo
-(vlmplan.vlm.prompts.PHOTO_SYSTEM), in the POI's relation.
+(vlmplan.vlm.prompts.PHOTO_SYSTEM), in the POI's relation. As for a candidate (the paper's
+indicator), the keyframe passes when the judge says yes *and* the plan's segmenter finds the POI
+salient in it (saliency > 0.5): a POI the segmenter does not find there fails without a call (a
+far or mostly cropped object that a judge might still call visible).
 
 The answer is evidence, not a verdict (vlmplan.evidence: another picture of the same viewpoint, an
 independent answer with the judge's rates). A 'no' lowers the confidence of the node that served
@@ -32,6 +35,7 @@ import numpy as np
 from .metrics import keyframe_camera
 from .render import View, render_many
 from .scene import Scene
+from .segment import SALIENCY_THRESHOLD, Segmenter
 from .task import POI
 from .vlm import VLM, Judgement, JudgeQuery
 
@@ -47,18 +51,28 @@ class FlownAnswer:
     """The roadmap node whose candidate served the visit (None for a plan without one)."""
     position: tuple[float, float, float]
     """The flown camera position at the visit, metres."""
+    saliency: float
+    """The segmenter's saliency of the POI in the keyframe."""
     visible: bool
+    """The judge's answer (False, not asked, where the segmenter found the POI not salient)."""
     relation_ok: bool
+    asked: bool = True
+    """Whether the judge was asked (the segmenter found the POI salient in the keyframe)."""
     reason: str = ""
+    threshold: float = 0.5
+    """The saliency a keyframe needs (the paper's indicator)."""
 
     @property
     def yes(self) -> bool:
-        return self.visible and self.relation_ok
+        """The paper's indicator on the flown keyframe: the judge says visible and the relation
+        holds, and the segmenter finds the POI salient there."""
+        return self.visible and self.relation_ok and self.saliency > self.threshold
 
     def to_dict(self) -> dict:
         return {"poi": self.poi, "round": self.round, "node": self.node,
-                "position": [round(float(x), 4) for x in self.position], "visible": self.visible,
-                "relation_ok": self.relation_ok, "yes": self.yes, "reason": self.reason[:200]}
+                "position": [round(float(x), 4) for x in self.position], "saliency": round(float(self.saliency), 4),
+                "asked": self.asked, "visible": self.visible, "relation_ok": self.relation_ok, "yes": self.yes,
+                "reason": self.reason[:200]}
 
 
 def flown_views(scene: Scene, positions: np.ndarray, directions: np.ndarray, size: tuple[int, int] = (512, 384),
@@ -71,18 +85,25 @@ def flown_views(scene: Scene, positions: np.ndarray, directions: np.ndarray, siz
 
 
 def check_flown(scene: Scene, pois: Sequence[POI], vlm: VLM, positions: np.ndarray, directions: np.ndarray,
-                size: tuple[int, int] = (512, 384), fov_y_deg: float = 50.0,
-                request: str | None = None) -> list[Judgement]:
-    """Per POI of ``pois`` (in order; positions and directions (k, 3) each), the judge's answer
-    about its flown keyframe: one call per POI (each has its own picture), concurrently where the
-    backend allows. No POI, no call."""
+                size: tuple[int, int] = (512, 384), fov_y_deg: float = 50.0, request: str | None = None,
+                segmenter: Segmenter | None = None,
+                threshold: float = SALIENCY_THRESHOLD) -> list[tuple[float, Judgement | None]]:
+    """Per POI of ``pois`` (in order; positions and directions (k, 3) each): the segmenter's
+    saliency of it in its flown keyframe and the judge's answer about that keyframe, asked only
+    where the saliency exceeds ``threshold`` (elsewhere None: the paper's indicator fails without
+    a call). One call per POI asked (each has its own picture), concurrently where the backend
+    allows. Without a segmenter every POI is asked and its saliency is taken as 1."""
     if not len(pois):
         return []
     views = flown_views(scene, positions, directions, size, fov_y_deg)
-    queries = [JudgeQuery((v,), (p,), request, tuple(float(x) for x in pos))
-               for p, v, pos in zip(pois, views, np.asarray(positions, float))]
-    answers = vlm.judge_many(queries, scene=scene if vlm.needs_scene else None, mode="per_poi")
-    return [a[0] for a in answers]
+    sal = [1.0 if segmenter is None else float(segmenter.segment(v, p.name, scene, None, 0).saliency)
+           for p, v in zip(pois, views)]
+    ask = [k for k, s in enumerate(sal) if s > threshold]
+    queries = [JudgeQuery((views[k],), (pois[k],), request, tuple(float(x) for x in np.asarray(positions[k], float)))
+               for k in ask]
+    answers = vlm.judge_many(queries, scene=scene if vlm.needs_scene else None, mode="per_poi") if queries else []
+    got = {k: a[0] for k, a in zip(ask, answers)}
+    return [(sal[k], got.get(k)) for k in range(len(pois))]
 
 
 def flown_warnings(answers: list[FlownAnswer]) -> list[str]:
@@ -90,6 +111,8 @@ def flown_warnings(answers: list[FlownAnswer]) -> list[str]:
     last: dict[str, FlownAnswer] = {}
     for a in answers:
         last[a.poi] = a
-    return [f"flown check: the judge says the camera's picture at {a.poi!r}'s visit does not show it "
-            f"{'in its relation' if a.visible else 'at all'} after {a.round} replan(s); check that visit"
+    return [f"flown check: the camera's picture at {a.poi!r}'s visit "
+            + (f"does not show it clearly (saliency {a.saliency:.2f})" if not a.asked else
+               f"does not show it {'in its relation' if a.visible else 'at all'}, says the judge")
+            + f", after {a.round} replan(s); check that visit"
             for a in last.values() if not a.yes]

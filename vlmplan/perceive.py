@@ -61,7 +61,8 @@ class PerceiveConfig:
     ``evidence='single'``, the route is optimal over the same candidates as judging every node;
     with a fallible judge no such claim holds (the two passes ask different nodes, and their
     answers differ), and 'combined' routes over the viewpoints the evidence accepts. False: judge
-    every gated node (the eager pass, one answer per node: the 'single' policy)."""
+    every gated node once (the eager pass); under 'combined' its candidates are then weighed by
+    the evidence model (vlmplan.verify.weigh_eager), without asking for more."""
     speculate: int = 8
     """Lazy rounds: most nodes judged per round. Besides the route's unverified visits, an 'in
     front' POI the judge has turned down r times also has its next r open prospects (the likeliest, then

@@ -36,7 +36,7 @@ from .segment import Segmenter, default_segmenter_spec, seeded_segmenter
 from .smooth import smooth_route
 from .task import Task, check_request
 from .trajopt import optimize_with_dwells
-from .verify import LazyVerifier, lazy_applies, perceive_and_route
+from .verify import LazyVerifier, lazy_applies, perceive_and_route, weigh_eager
 from .vehicles import get_vehicle
 from .vlm import VLM, make_vlm
 
@@ -131,11 +131,16 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
             if config.refine_rounds > 0:
                 roadmap, perception = refine(scene, roadmap, perception, vlm, config.perceive, config.refine_rounds,
                                              segmenter=segmenter, request=request, progress=progress, seed=seed)
-            if select is not None:
-                perception = select(scene, perception)
             for p, cs in zip(task.pois, perception.candidates):
                 if not cs:
                     raise NoCandidates(p.name, p.relation, roadmap.n)
+            if select is not None:
+                perception = select(scene, perception)
+                for p, cs in zip(task.pois, perception.candidates):
+                    if not cs:
+                        raise NoCandidates(p.name, p.relation, roadmap.n)
+            else:  # no decision on one answer: the evidence model weighs the eager pass's candidates too
+                perception = weigh_eager(perception, roadmap, vlm, config.perceive)
         with _timed(timings, "route"):
             rt = build_route(scene, roadmap, perception, start=start, end=end, method=config.route_method, seed=seed,
                              distinct_viewpoints=config.one_viewpoint_per_poi)
@@ -151,13 +156,15 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
                                                                                  roadmap.spacing))]
         with _timed(timings, "flown_check"):
             asked = check_flown(scene, [task.pois[j] for j in ask], vlm, flight.visit_pos[ask],
-                                flight.visit_dirs[ask], config.keyframe_size, config.keyframe_fov_deg, request)
-        for j, a in zip(ask, asked):
+                                flight.visit_dirs[ask], config.keyframe_size, config.keyframe_fov_deg, request,
+                                segmenter, config.perceive.saliency_threshold)
+        for j, (sal, a) in zip(ask, asked):
             last[j] = FlownAnswer(task.pois[j].name, r, nodes.get(j), tuple(float(x) for x in flight.visit_pos[j]),
-                                  a.visible, a.relation_ok, a.reason)
+                                  sal, a is not None and a.visible, a is not None and a.relation_ok, a is not None,
+                                  "" if a is None else a.reason, config.perceive.saliency_threshold)
             flown.append(last[j])
             if nodes.get(j) is not None:
-                verifier.add_flown(j, nodes[j], a.yes)
+                verifier.add_flown(j, nodes[j], last[j].yes)
         answers = [last[j] for j in range(len(task.pois))]
         passed = all(a.yes for a in answers)
         if r == checks - 1 and not passed:
@@ -175,7 +182,8 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         roadmap, perception, rt = roadmap_new, perception_new, rt_new
         flight = _fly(scene, task, vlm, config, roadmap, perception, rt, segmenter, request, start, end, timings)
         smooth_calls += flight.smoothed.calls
-    warnings += flight.warnings + confidence_warnings(rt, config.perceive) + flown_warnings(flown)
+    warnings += flight.warnings + confidence_warnings(rt, config.perceive, eager=verifier is None) \
+        + flown_warnings(flown)
     sm, targets, tres, schedule = flight.smoothed, flight.targets, flight.trajopt, flight.schedule
     sample_t, dirs, visit_pos, visit_dirs = flight.sample_t, flight.dirs, flight.visit_pos, flight.visit_dirs
     visit_times = {p.name: float(t) for p, t in zip(task.pois, schedule.visit_times)}
@@ -189,7 +197,7 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
                                                    config.keyframe_fov_deg)
         out.metrics = plan_metrics(out)
         out.metrics["vlm"]["calls_smooth"] = smooth_calls
-        out.metrics["vlm"]["calls_flown_check"] = len(flown)
+        out.metrics["vlm"]["calls_flown_check"] = sum(a.asked for a in flown)
         out.metrics["vlm"]["segmenter"] = segmenter.spec
         per_poi = clip_scores(out, config.clip_model) if config.clip_model else None
         out.metrics["clip_per_poi"] = per_poi
@@ -265,12 +273,15 @@ def route_warning_lines(rt) -> list[str]:
     return [] if note is None else [note]
 
 
-def confidence_warnings(route, config) -> list[str]:
-    """One line per visit the evidence budget left below ``min_confidence`` (vlmplan.evidence)."""
+def confidence_warnings(route, config, eager: bool = False) -> list[str]:
+    """One line per visit the evidence left below ``min_confidence`` (vlmplan.evidence): after the
+    evidence budget ran out, or, for the eager pass (``eager``), among the candidates it judged."""
+    why = ("none of the candidates the eager pass judged reached it; check it, or plan with lazy verification "
+           "(which asks for more evidence)" if eager else
+           f"after the evidence budget of {config.evidence_budget} calls ran out; ")
     return [f"low confidence: {c.poi!r} is visited at the most confident viewpoint the judge was asked about "
-            f"(confidence {c.confidence:.2f} < min_confidence {config.min_confidence:g}) after the evidence budget "
-            f"of {config.evidence_budget} calls ran out; "
-            + ("check it, or give the judge more budget" if c.judgement.yes else
+            f"(confidence {c.confidence:.2f} < min_confidence {config.min_confidence:g}) " + why
+            + ("" if eager else "check it, or give the judge more budget" if c.judgement.yes else
                "the judge said no there too, and nowhere yes with more confidence: perhaps the POI is not in "
                "this scene or goes by another name; check it")
             for c in route.visits if getattr(c, "low_confidence", False) and c.confidence is not None]

@@ -48,6 +48,7 @@ then falls back to the eager pass. Uses no annotations beyond the judge's and se
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -415,9 +416,55 @@ def perceive_and_route(scene: Scene, roadmap: Roadmap, task: Task, vlm: VLM, con
         for p, cs in zip(task.pois, perception.candidates):
             if not cs:
                 raise NoCandidates(p.name, p.relation, roadmap.n)
+        perception = weigh_eager(perception, roadmap, vlm, config)
         return roadmap, perception, build_route(scene, roadmap, perception, **route_kw)
     return LazyVerifier(scene, roadmap, task, vlm, config, segmenter, request, refine_rounds,
                         **route_kw).run(max_rounds)
+
+
+def weigh_eager(perception: Perception, roadmap: Roadmap, vlm: VLM, config: PerceiveConfig) -> Perception:
+    """The evidence model for the eager pass (every gated node judged, ``lazy=False``, and the
+    ``vlm-box`` segmenter's fallback): each candidate's confidence from its own answer, every
+    answer nearby, its saliency and the located box's geometry (the front belief, built from the
+    same answers, for 'in front'), as lazy verification weighs them. A candidate stays one only at
+    ``min_confidence``; a POI none of whose candidates reaches it keeps its most confident one,
+    marked low-confidence. Under 'single' the perception is returned as it is (one answer decides)."""
+    if config.evidence != "combined":
+        return perception
+    reliability = judge_reliability(getattr(vlm, "backend_id", vlm.spec), config.judge_rates)
+    model = EvidenceConfig()
+    length = model.correlation_length_frac * roadmap.spacing
+    asked = perception.extra.get("asked")
+    asked = np.ones_like(perception.visible) if asked is None else np.asarray(asked, bool)
+    yes = perception.visible & perception.relation_ok
+    out, low = [], []
+    for j, (p, cands) in enumerate(zip(perception.task.pois, perception.candidates)):
+        if not cands:
+            out.append(())
+            continue
+        ev = PoiEvidence(p.relation)
+        for i in np.flatnonzero(asked[:, j]):
+            ev.add(int(i), bool(yes[i, j]))
+        box = perception.located[j] if perception.located and config.verify else None
+        front = None
+        if p.relation == "in_front" and config.front_votes > 0 and box is not None:
+            front = FrontBelief(votes=config.front_votes)
+            for i in np.flatnonzero(asked[:, j] & perception.visible[:, j]):
+                front.observe(roadmap.nodes[i], bool(yes[i, j]))
+        nodes = np.array([c.node for c in cands], int)
+        own, near = answer_log_odds(nodes, roadmap.nodes, ev, reliability, length, model)
+        geo = geometry_log_odds(roadmap.nodes[nodes], p.relation, box, config.verify_slack, front, model)
+        sal = saliency_log_odds(np.array([c.saliency for c in cands]), config.saliency_threshold, model)
+        conf = confidence(prior_log_odds(model) + own + near + geo + sal)
+        keep = tuple(dataclasses.replace(c, confidence=float(x)) for c, x in zip(cands, conf)
+                     if x >= config.min_confidence)
+        if not keep:
+            b = int(np.argmax(conf))
+            keep = (dataclasses.replace(cands[b], confidence=float(conf[b]), low_confidence=True),)
+            low.append(j)
+        out.append(keep)
+    extra = {**perception.extra, "evidence": "combined", "judge_rates": reliability.to_dict(), "low_confidence": low}
+    return dataclasses.replace(perception, candidates=tuple(out), extra=extra)
 
 
 def lazy_applies(config: PerceiveConfig, segmenter: Segmenter) -> bool:
