@@ -143,3 +143,33 @@ def test_noes_aim_new_viewpoints_at_a_front_no_roadmap_node_sees(toy_scene, monk
         assert not relation_holds(rt0.visits[0].position[None], sign, "in_front")[0]
     except verify.NoCandidates:
         pass
+
+
+def test_a_poi_never_salient_gets_viewpoints_around_its_glimpses(toy_scene):
+    """A roadmap from whose nodes the segmenter finds the buoy only below the saliency threshold
+    (glimpses): no prospect, so the judge is never asked and nothing is located; refinement draws
+    new viewpoints around the glimpses' box, and one of them serves the buoy."""
+    import dataclasses
+
+    from vlmplan.errors import NoCandidates
+    from vlmplan.prm import extend_roadmap
+    from vlmplan.segment import make_segmenter
+    from vlmplan.task import POI, Task
+    from vlmplan.verify import LazyVerifier
+    from vlmplan.vlm.oracle import OracleJudge
+
+    full = build_roadmap(toy_scene, RoadmapConfig(n_samples=250))
+    task = Task((POI("buoy"),))
+    cfg = PerceiveConfig(render_size=48, saliency_threshold=0.9)
+    probe = LazyVerifier(toy_scene, full, task, OracleJudge(), cfg, make_segmenter("ground-truth"))
+    sal = probe.book.sal[:, 0]
+    keep = full.nodes[sal <= cfg.saliency_threshold]
+    assert ((sal > 0) & (sal <= cfg.saliency_threshold)).any() and (sal > cfg.saliency_threshold).any()
+    empty = dataclasses.replace(full, nodes=np.zeros((0, 3)), edges=np.zeros((0, 2), int), lengths=np.zeros(0))
+    roadmap, _ = extend_roadmap(toy_scene, empty, keep)
+    with pytest.raises(NoCandidates):  # control: without refinement nothing can serve it
+        perceive_and_route(toy_scene, roadmap, task, OracleJudge(), cfg, refine_rounds=0, method="dp")
+    _, p, rt = perceive_and_route(toy_scene, roadmap, task, OracleJudge(), cfg, refine_rounds=1, method="dp")
+    (visit,) = rt.visits
+    assert visit.node >= roadmap.n and visit.saliency > cfg.saliency_threshold and visit.judgement.yes
+    assert visit.saliency > sal[sal <= cfg.saliency_threshold].max()  # seen better than from any old node

@@ -139,6 +139,10 @@ class _Book:
         """Per POI, node -> confidence, as of the last :meth:`weigh`."""
         self.judgements: dict[tuple[int, int], Judgement] = {}
         """(node, POI) -> the judge's answer there."""
+        self.glimpses = PointPool(k, seed=seed)
+        """Per POI without prospects, the mask points of views where the segmenter found it below
+        the saliency threshold: a rough place to draw refinement viewpoints around (never used to
+        prune; a small object seen only from afar, e.g. a goal net or a car from 40 m)."""
         self.aimed = [0] * k
         """Times new viewpoints were aimed at each 'in front' POI's possible fronts."""
         self.bonus = [0] * k
@@ -159,6 +163,8 @@ class _Book:
             for j, p in enumerate(self.task.pois):
                 vi, seg = best_view(self.segmenter, views, p.name, self.scene, None)
                 self.sal[i, j] = seg.saliency
+                if 0.0 < seg.saliency <= thr and not self.prospects[j]:  # a glimpse: where to look closer
+                    self.glimpses.add(j, mask_points(views[vi], seg, max_points=200))
                 if seg.saliency > thr:
                     self.prospects[j][i] = _Prospect(
                         i, vi, float(seg.saliency), seg.centroid, mask_target(views[vi], seg),
@@ -375,11 +381,16 @@ class _Book:
 
 def _refine_nodes(scene: Scene, roadmap: Roadmap, book: _Book, missing: list[int], r: int, rng,
                   max_new: int = 40) -> np.ndarray:
-    """New viewpoints for POIs without prospects (as vlmplan.perceive.refine draws them)."""
+    """New viewpoints for POIs without open prospects (as vlmplan.perceive.refine draws them):
+    where the relation can hold for the located box, or, for a POI the segmenter never found
+    salient, for the box of its glimpses (masks below the threshold); else near where it was
+    glimpsed at all."""
     per_poi = max(4, max_new // len(missing))
     new, hint = [], np.zeros(roadmap.n, bool)
     for j in missing:
         box = book.pool.boxes()[j] if book.confirmed[j] else None
+        if box is None and not book.prospects[j]:  # never salient: around where it was glimpsed
+            box = book.glimpses.boxes()[j]
         if box is not None:
             front = book.fronts[j]
             sides = front.likely_fronts(box) if front is not None else None
