@@ -17,6 +17,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+from vlmplan.vlm.replay import PHOTO_POSITION_MM, photo_pose
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -78,7 +80,18 @@ def test_pixel_keys_would_miss_where_asked_keys_hit(recorded):
     scene, plan, path = recorded
     moved = perturbed(scene, 1e-6, seed=1)
     again = _replay(moved, path)
-    assert {e["key"] for e in again.vlm.transcript} == {json.loads(x)["key"] for x in path.read_text().splitlines()[1:]}
+    recorded_entries = [json.loads(x) for x in path.read_text().splitlines()[1:]]
+
+    def split(entries):  # six-view and extraction keys; the flown camera's photos apart
+        photo = [e for e in entries if len(e.get("asked") or []) == 1 and photo_pose(e["asked"][0])]
+        return {e["key"] for e in entries if e not in photo}, photo
+
+    keys, photos = split(list(again.vlm.transcript))
+    keys0, photos0 = split(recorded_entries)
+    assert keys == keys0 and len(photos) == len(photos0) > 0  # every photo hit a recorded one (or it would miss)
+    for e in photos:  # a flown pose comes out of an optimisation: it may move by a hair, never more than 1 cm
+        _, pos, _ = photo_pose(e["asked"][0])
+        assert min(np.abs(photo_pose(r["asked"][0])[1] - pos).max() for r in photos0) <= PHOTO_POSITION_MM
     np.testing.assert_allclose(again.smoothed.positions, plan.smoothed.positions, atol=1e-3)
     from vlmplan.vlm.prompts import judge_calls
     from vlmplan.vlm.types import JudgeQuery
@@ -102,3 +115,27 @@ def test_a_changed_scene_is_a_clear_miss_not_an_answer_for_another_picture(recor
     assert repainted.render_identity == scene.render_identity
     with pytest.raises(ReplayMiss, match="differs from this render"):
         _replay(repainted, path)
+
+
+def test_a_photo_hits_the_same_question_from_within_a_centimetre_only(tmp_path):
+    """The fallback for the flown camera's photos: the same question from a pose a few millimetres
+    off hits; 2 cm off, or another question from the same pose, is a clear miss."""
+    from vlmplan.errors import ReplayMiss
+    from vlmplan.vlm.replay import ReplayVLM
+    from vlmplan.vlm.types import Prompt
+
+    def asked(x_mm):
+        return (f"vlmplan-render-1 scene s1 composite of 1 at 64px; camera fov 50.000 64x48 at_mm [{x_mm}, 0, 500] "
+                "R_1e6 [1000000, 0, 0, 0, 1000000, 0, 0, 0, 1000000]")
+
+    rec = Prompt("sys", "POIs to judge from this point: flag", (np.zeros((4, 4, 3), np.uint8),), asked=(asked(1000),))
+    path = tmp_path / "t.jsonl"
+    path.write_text(json.dumps({"transcript": 2, "backend": "b"}) + "\n" + json.dumps(
+        {"key": rec.key("b"), "kind": "judge", "reply": "yes", "asked": list(rec.asked)}) + "\n")
+    vlm = ReplayVLM(path)
+    assert vlm.complete(dataclasses.replace(rec, asked=(asked(1004),)))[0] == "yes"
+    with pytest.raises(ReplayMiss):
+        vlm.complete(dataclasses.replace(rec, asked=(asked(1020),)))
+    with pytest.raises(ReplayMiss):
+        vlm.complete(dataclasses.replace(rec, text="POIs to judge from this point: boat", asked=(asked(1000),)))
+    assert photo_pose("vlmplan-render-1 scene s1 composite of 6 at 64px; +X fov 90.000 64x64 at_mm [0, 0, 0]") is None
