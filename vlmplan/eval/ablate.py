@@ -23,7 +23,7 @@ from ..errors import ConfigError, VlmplanError
 from ..plan_config import ABLATIONS, PlanConfig
 from .grading import grade_plan, grade_refused, intended_task
 from .requests import generate_requests
-from .sweep import RunResult, RunSpec, SweepConfig, run_sweep
+from .sweep import RunResult, RunSpec, SweepConfig, error_line, run_sweep
 from .tables import write_tables
 
 TABLE_II_VARIANTS = ("full", "no_smoothing", "no_simplify_no_smoothing", "low_resolution")
@@ -144,10 +144,9 @@ def intended_of(spec: RunSpec, scene):
 def refused(spec: RunSpec, scene, error: Exception, seconds: float) -> RunResult:
     """The row of a run the planner refused with one line (NoCandidates, an extraction it cannot
     make, ...): a result, not a crash. Its intended POIs all count as failures."""
-    line = f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}".strip()
     graded = grade_refused(intended_of(spec, scene), scene)
-    return RunResult({"status": "refused", "error": line, "seconds": round(seconds, 3), **grade_columns(graded)},
-                     None)
+    return RunResult({"status": "refused", "error": error_line(error), "seconds": round(seconds, 3),
+                      **grade_columns(graded)}, None)
 
 
 def run_ablation(spec: RunSpec) -> RunResult:

@@ -161,6 +161,11 @@ def base_row(spec: RunSpec) -> dict:
             "vlm": spec.vlm}
 
 
+def error_line(e: BaseException) -> str:
+    """``Type: first line of the message``: an error as a row records it."""
+    return f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}".strip()
+
+
 def guarded(fn: Callable[[RunSpec], RunResult], spec: RunSpec) -> RunResult:
     """``fn(spec)``, with any error turned into a failed row carrying its one-line message."""
     try:
@@ -168,8 +173,7 @@ def guarded(fn: Callable[[RunSpec], RunResult], spec: RunSpec) -> RunResult:
         res.row = {**base_row(spec), "status": "ok", "error": "", **res.row}  # "refused" rows say so themselves
         return res
     except Exception as e:  # noqa: BLE001: a failed run is recorded, the sweep goes on
-        line = f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}".strip()
-        return RunResult({**base_row(spec), "status": "failed", "error": line,
+        return RunResult({**base_row(spec), "status": "failed", "error": error_line(e),
                           "traceback": traceback.format_exc(limit=4)})
 
 
