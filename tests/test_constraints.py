@@ -66,6 +66,21 @@ def test_the_sampled_surface_is_used_and_outliers_outside_the_box_are_not():
     assert standoff_ok(p, BOX, poi)[0] and not standoff_ok(p, BOX, poi, surface_m=surface)[0]
 
 
+def test_an_upper_bound_on_a_large_sampled_surface_looks_at_its_nearest_points_not_a_share():
+    """A wall sampled every 0.25 m over 40 x 10 m: a viewpoint 2 m in front of it is within 2.2 m
+    by a handful of the nearest points, although 2% of the samples (130) spread over metres."""
+    from vlmplan.constraints import NEAR_POINTS_MAX, NEAR_QUANTILE
+    y, z = np.meshgrid(np.arange(-20.0, 20.0, 0.25), np.arange(0.0, 10.0, 0.25))
+    wall = np.stack([np.zeros(y.size), y.ravel(), z.ravel()], axis=1)
+    box = Box(np.array([[-0.1, -20.0, 0.0], [0.1, 20.0, 10.0]]))
+    p = np.array([[2.0, 0.1, 5.1]])
+    d = surface_distance_estimate_m(p, box, wall, NEAR_QUANTILE)[0]
+    assert 2.0 <= d <= 2.2
+    assert NEAR_QUANTILE * len(wall) > 10 * NEAR_POINTS_MAX, "the share alone would have counted far more points"
+    stray = np.array([[0.1, 0.1, 5.1]])  # a stray point of a bled mask, in the box and nearer than the wall
+    assert surface_distance_estimate_m(p, box, np.vstack([wall, stray]), NEAR_QUANTILE)[0] >= 2.0
+
+
 def test_gsd_and_fill_restrict_like_their_distances():
     s = Sensor()
     gsd = vp.POI("thing", "arbitrary", gsd_cm=1.0)

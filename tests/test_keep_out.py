@@ -3,6 +3,7 @@ its column, and a scene whose columns block the flight but never show in a pictu
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -74,3 +75,56 @@ def test_columns_block_the_flight_and_are_never_seen(posts):
     with pytest.raises(TaskError, match="lies within keep-out 'shed'"):
         check_ends_outside([v], (np.array([0.0, 8.0, 1.5]), None))
     check_ends_outside([v], (scene.home, None))
+
+
+class _PostsForTheShed:
+    """The ground-truth segmenter, but asked for the shed in a view that also shows a post, it
+    grounds the post instead (saliency 0.6: a confident mistake, as the sim segmenter makes)."""
+
+    spec, needs_judgement = "posts-for-the-shed", False
+
+    def __init__(self):
+        self.gt = make_segmenter("ground-truth")
+
+    def segment(self, view, poi_name, scene=None, judgement=None, view_index=None):
+        seg = self.gt.segment(view, poi_name, scene, judgement, view_index)
+        if poi_name != "shed":
+            return seg
+        for post in ("red post", "blue post"):
+            other = self.gt.segment(view, post, scene, judgement, view_index)
+            if other.area > 0:
+                return dataclasses.replace(other, saliency=0.6)
+        return seg
+
+
+def test_masks_of_another_object_stay_out_of_the_located_box(posts):
+    """Most views ground the shed on a post; the fit is anchored on the views the judge confirmed
+    (the most salient, the shed's own), so the posts 14 m away do not stretch the footprint."""
+    scene, roadmap = posts
+    v = locate_keep_out(scene, roadmap, vp.KeepOut("shed", 6.0), vp.make_vlm("oracle"), _PostsForTheShed(), 64, 0.5)
+    np.testing.assert_allclose(v.footprint, SHED_XY + [[-6.0], [6.0]], atol=0.3)
+
+
+class _BlindOnTheRoadmap:
+    """The oracle, but it makes out nothing from a roadmap node (every view from there is too far,
+    as for a thin anchor chain): only views from elsewhere can confirm."""
+
+    spec, needs_scene = "blind-on-the-roadmap", True
+
+    def __init__(self, nodes):
+        self.oracle, self.nodes = vp.make_vlm("oracle"), np.asarray(nodes, float)
+        self.usage = self.oracle.usage
+
+    def judge_many(self, queries, scene=None, mode="batched", progress=None):
+        out = self.oracle.judge_many(queries, scene=scene, mode=mode)
+        on = [np.linalg.norm(self.nodes - np.asarray(q.position, float), axis=1).min() < 1e-6 for q in queries]
+        return [[Judgement(j.poi, False, False, "too far") if o else j for j in js] for js, o in zip(out, on)]
+
+
+def test_a_keep_out_turned_down_from_the_roadmap_is_confirmed_from_close_by(posts):
+    scene, roadmap = posts
+    judge = _BlindOnTheRoadmap(roadmap.nodes)
+    v = locate_keep_out(scene, roadmap, vp.KeepOut("shed", 2.0), judge, make_segmenter("ground-truth"), 64, 0.5,
+                        confirm=3, rounds=1)
+    assert v.calls == judge.usage.calls == 6, "three noes from the roadmap, then three views from close by"
+    np.testing.assert_allclose(v.footprint, SHED_XY + [[-2.0], [2.0]], atol=0.3)

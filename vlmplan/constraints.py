@@ -107,13 +107,18 @@ def has_standoff(poi: POI) -> bool:
 NEAR_QUANTILE = 0.02
 """The share of the sampled surface nearer than the distance an upper bound is checked on: a mask
 that bleeds onto something nearer adds a few stray points, which the nearest point would follow."""
+NEAR_POINTS_MAX = 12
+"""At most this many sampled points nearer than that distance: on a large object (a stadium's
+thousands of mask points) 2% of the surface is a patch metres wide, and the estimate would put a
+viewpoint 2.3 m from the stands at 3.0 m; a stray patch is rarely this many points."""
 
 
 def surface_distance_estimate_m(points_m: np.ndarray, box: Box, surface_m: np.ndarray | None = None,
                                 quantile: float = 0.0) -> np.ndarray:
     """(n,) metres from viewpoints (n, 3) to the object as perception knows it: over the lifted mask
     points ``surface_m`` (m, 3) that lie in the located ``box`` (the robust fit's inliers), the
-    ``quantile`` of their distances (0: the nearest), never below the distance to the box; the
+    ``quantile`` of their distances (0: the nearest; at most the ``NEAR_POINTS_MAX``-th nearest),
+    never below the distance to the box; the
     box alone where there are none. The nearest point errs near (a stray point of a bled mask
     pulls it in): right for a lower bound. A low quantile resists the strays and errs far, as a
     sampled surface does anyway (it is never nearer than the surface): right for an upper bound."""
@@ -128,7 +133,7 @@ def surface_distance_estimate_m(points_m: np.ndarray, box: Box, surface_m: np.nd
         return d_box
     if quantile <= 0.0:
         return np.maximum(cKDTree(s).query(p)[0], d_box)
-    k = max(1, int(np.ceil(quantile * len(s))))
+    k = max(1, min(int(np.ceil(quantile * len(s))), NEAR_POINTS_MAX))
     d, _ = cKDTree(s).query(p, k=k)
     d = np.asarray(d, float).reshape(len(p), -1)
     return np.maximum(d[:, -1], d_box)

@@ -5,10 +5,14 @@ and planned around as obstacles (issue 23).
    up to ``max_nodes`` roadmap nodes spread over the roadmap (where no view shows it above the
    saliency threshold, the views that glimpse it); the judge is asked about it (as an
    'arbitrary' POI: is it in view) at the ``confirm`` most salient of them in one round, and at
-   the next ``confirm`` in a second where it said no to all; once it says yes somewhere, the masks of every view the segmenter finds it in (but those the judge
-   turned down) are lifted to 3-D and fitted robustly (vlmplan.locate: a mask of another object
-   is one view's and drops out), so the box covers the sides seen from all around, not only the
-   sides the confirmed views saw. Nothing is read from annotations. An object no view shows, or one the judge never
+   the next ``confirm`` in a second where it said no to all, and, where it said no to those too,
+   at ``confirm`` viewpoints drawn close around the box the masks fit (a thin or small object
+   the judge does not make out from afar: an anchor chain); once it says yes somewhere, the
+   masks of the views it confirmed, and of every other view the segmenter finds it in whose
+   mask lies mostly near theirs (:func:`_fit_anchored`), are lifted to 3-D and fitted robustly
+   (vlmplan.locate), so the box covers the sides seen from all around, not only the sides the
+   confirmed views saw, while a mask of another object (the house a window is on) stays out.
+   Nothing is read from annotations. An object no view shows, or one the judge never
    confirms, is a one-line TaskError before any POI is judged: a keep-out that cannot be found
    cannot be kept out of.
 2. **Column** (:func:`keep_out_columns`): the located box's footprint grown by ``margin_m`` on
@@ -33,7 +37,7 @@ import numpy as np
 
 from .errors import TaskError
 from .geometry import flight_region
-from .locate import PointPool, mask_points
+from .locate import PointPool, free_region_points, locate, mask_points
 from .relations import Box
 from .scene import with_ghost_parts
 from .render import six_views
@@ -86,38 +90,105 @@ def locate_keep_out(scene, roadmap, keep: KeepOut, vlm, segmenter, render_size: 
             seen.append((float(seg.saliency), int(i), vi, seg, views))
         elif seg.saliency > 0:
             glimpsed.append((float(seg.saliency), int(i), vi, seg, views))
+    seen.sort(key=lambda s: (-s[0], s[1]))
+    glimpsed.sort(key=lambda s: (-s[0], s[1]))
+    order = seen + glimpsed  # to ask about: the salient views first, then the glimpses
     seen = seen or glimpsed  # a small or far object only glimpsed: its glimpses locate it, once confirmed
     if not seen:
         raise TaskError(f"keep-out {keep.name!r}: the segmenter does not find it in the views of {len(nodes)} "
                         "viewpoints; check its name (a keep-out that cannot be located cannot be avoided)")
-    seen.sort(key=lambda s: (-s[0], s[1]))
     before = vlm.usage.calls
     said_no: set[int] = set()
-    confirmed = False
+    said_yes: list = []  # the views the judge confirmed
     for r in range(rounds):  # the most salient views first; a round more where the judge said no
-        best = seen[r * confirm:(r + 1) * confirm]
+        best = order[r * confirm:(r + 1) * confirm]
         if not best:
             break
         answers = vlm.judge_many([JudgeQuery(tuple(views), (poi,), request, tuple(roadmap.nodes[i]))
                                   for _, i, _, _, views in best], scene=scene if vlm.needs_scene else None)
         said_no |= {i for (_, i, _, _, _), (jd,) in zip(best, answers) if not jd.visible}
-        if any(jd.visible for (jd,) in answers):
-            confirmed = True
+        said_yes += [b for b, (jd,) in zip(best, answers) if jd.visible]
+        if said_yes:
             break
-    pool = PointPool(1, seed=seed)
-    if confirmed:  # every view the segmenter finds it in locates it, but those the judge
-        for _, i, vi, seg, views in seen:  # turned down (stray masks drop out of the robust fit)
-            if i not in said_no:
-                pool.add(0, mask_points(views[vi], seg, max_points=300))
-    box = pool.boxes()[0]
+    said_no_close = 0
+    if not said_yes:  # turned down from afar: look again from close by, where the masks say it is
+        rest = [v for v in order if v[1] not in said_no]  # the views the judge did not turn down
+        closer = _closer_views(scene, roadmap, keep.name, rest, segmenter, render_size, confirm, seed)
+        if closer:
+            answers = vlm.judge_many([JudgeQuery(tuple(views), (poi,), request, tuple(x))
+                                      for _, x, _, _, views in closer], scene=scene if vlm.needs_scene else None)
+            said_yes = [c for c, (jd,) in zip(closer, answers) if jd.visible]
+            said_no_close = len(answers) - len(said_yes)
+    box = None
+    if said_yes:
+        asked = {i for _, i, *_ in said_yes if isinstance(i, int)} | said_no  # (close views: positions)
+        others = [v for v in seen if v[1] not in asked]
+        box = _fit_anchored(said_yes, others)
     if box is None:
         raise TaskError(f"keep-out {keep.name!r}: the judge does not confirm it in the {len(said_no)} views the "
-                        "segmenter finds it most in; check its name")
+                        f"segmenter finds it most in, nor in {said_no_close} from close by; check its name")
     region = flight_region(scene)
     lo, hi = np.asarray(box.bounds, float)
     footprint = np.stack([lo[:2] - keep.margin_m, hi[:2] + keep.margin_m])
     z = (float(region[0, 2]) - COLUMN_PAD_M, float(region[1, 2]) + COLUMN_PAD_M)
     return KeepOutVolume(keep.name, keep.margin_m, box, footprint, z, vlm.usage.calls - before)
+
+
+AGREE_FRAC = 0.5
+"""An unasked view's mask joins the fit when this share of its points lies near the confirmed ones."""
+AGREE_GROW = 0.5
+"""Near: within the confirmed views' box grown by this fraction of its size on every side."""
+
+
+def _fit_anchored(said_yes: list, others: list) -> Box | None:
+    """The keep-out's box, anchored on the views the judge confirmed (``said_yes``): their masks,
+    and those of the other views the segmenter found it in (``others``, never asked) whose points
+    mostly (``AGREE_FRAC``) lie near the confirmed ones, fitted robustly (vlmplan.locate). A
+    view's mask of another object (the house a window is on: the sim segmenter grounds the
+    largest object in view at a stated rate) lies elsewhere and stays out; without the anchor it
+    swamped the fit (window 7 of fzk_haus had located as the whole house, 18 x 12 m)."""
+    yes_pts = [mask_points(views[vi], seg, max_points=300) for _, _, vi, seg, views in said_yes]
+    anchor = locate(np.concatenate(yes_pts), min_points=1)
+    pool = PointPool(1)
+    for pts in yes_pts:
+        pool.add(0, pts)
+    if anchor is not None:
+        lo, hi = np.asarray(anchor.bounds, float)
+        grow = AGREE_GROW * (hi - lo) + 1e-3
+        for _, _, vi, seg, views in others:
+            pts = mask_points(views[vi], seg, max_points=300)
+            near = np.all((pts >= lo - grow) & (pts <= hi + grow), axis=1) if len(pts) else np.zeros(0, bool)
+            if len(pts) and near.mean() >= AGREE_FRAC:
+                pool.add(0, pts)
+    return pool.boxes()[0]
+
+
+CLOSER_DRAWS = 4
+"""Close viewpoints drawn per view the judge is then asked about (the most salient of them)."""
+
+
+def _closer_views(scene, roadmap, name: str, seen: list, segmenter, render_size: int, n: int, seed: int) -> list:
+    """Up to ``n`` (saliency, position, view, segmentation, views) from free viewpoints drawn close
+    around the box the masks of ``seen`` fit (views the judge did not turn down: the keep-out was
+    only glimpsed, from afar, or is thin): the most salient of ``CLOSER_DRAWS`` x ``n`` draws.
+    Empty where the masks fit no box."""
+    pool = PointPool(1, seed=seed)
+    for _, _, vi, seg, views in seen:
+        pool.add(0, mask_points(views[vi], seg, max_points=300))
+    box = pool.boxes()[0]
+    if box is None:
+        return []
+    rng = np.random.default_rng(seed + 7919)
+    pts = free_region_points(scene, box, "arbitrary", 30 * CLOSER_DRAWS * n, 2.0 * roadmap.margin, rng)
+    pts = pts[: CLOSER_DRAWS * n]
+    out = []
+    for x in pts:
+        views = six_views(scene, x, render_size)
+        vi, seg = best_view(segmenter, views, name, scene, None)
+        if seg.saliency > 0:
+            out.append((float(seg.saliency), x, vi, seg, views))
+    out.sort(key=lambda s: -s[0])
+    return out[:n]
 
 
 def locate_keep_outs(scene, roadmap, task: Task, vlm, segmenter, render_size: int, saliency_threshold: float,

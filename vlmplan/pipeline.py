@@ -202,7 +202,8 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         flight = _fly(scene, task, vlm, config, roadmap, perception, rt, segmenter, request, start, end, timings,
                   smooth_answers, fenced)
         smooth_calls += flight.smoothed.calls
-    warnings += flight.warnings + confidence_warnings(rt, config.perceive, eager=verifier is None) \
+    warnings += flight.warnings + confidence_warnings(rt, config.perceive, eager=verifier is None,
+                                                  answers=perception.extra.get("answers_per_poi")) \
         + flown_warnings(flown) + standoff_warnings(task, flight.visit_pos, perception, config.perceive)
     scene = plan_scene  # the plan keeps the scene as given (the band is the task's, in plan.json)
     sm, targets, tres, schedule = flight.smoothed, flight.targets, flight.trajopt, flight.schedule
@@ -377,14 +378,22 @@ def route_warning_lines(rt) -> list[str]:
     return [] if note is None else [note]
 
 
-def confidence_warnings(route, config, eager: bool = False) -> list[str]:
+def confidence_warnings(route, config, eager: bool = False, answers: list | None = None) -> list[str]:
     """One line per visit the evidence left below ``min_confidence`` (vlmplan.evidence): after the
-    evidence budget ran out, or, for the eager pass (``eager``), among the candidates it judged."""
-    why = ("none of the candidates the eager pass judged reached it; check it, or plan with lazy verification "
-           "(which asks for more evidence)" if eager else
-           f"after the evidence budget of {config.evidence_budget} calls ran out; ")
+    evidence budget ran out or refinement found no more viewpoints to ask about (``answers``: the
+    judge's answers per POI, as perception.extra['answers_per_poi']), or, for the eager pass
+    (``eager``), among the candidates it judged."""
+    def why(j: int) -> str:
+        if eager:
+            return ("none of the candidates the eager pass judged reached it; check it, or plan with lazy "
+                    "verification (which asks for more evidence)")
+        n = answers[j] if answers is not None and j < len(answers) else None
+        if n is None or n >= config.evidence_budget:
+            return f"after the evidence budget of {config.evidence_budget} calls ran out; "
+        return (f"after {n} judge answer(s), when refinement found no other viewpoint to ask about "
+                f"(budget {config.evidence_budget}); ")
     return [f"low confidence: {c.poi!r} is visited at the most confident viewpoint the judge was asked about "
-            f"(confidence {c.confidence:.2f} < min_confidence {config.min_confidence:g}) " + why
+            f"(confidence {c.confidence:.2f} < min_confidence {config.min_confidence:g}) " + why(c.poi_index)
             + ("" if eager else "check it, or give the judge more budget" if c.judgement.yes else
                "the judge said no there too, and nowhere yes with more confidence: perhaps the POI is not in "
                "this scene or goes by another name; check it")

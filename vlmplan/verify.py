@@ -99,6 +99,10 @@ class _Prospect:
     keyframe: np.ndarray | None
 
 
+STANDOFF_MIN_VIEWS = 3
+"""Judge-confirmed views before a standoff rules viewpoints out (:meth:`_Book.out_of_range`)."""
+
+
 class _Book:
     """Everything known per node and POI while verifying lazily."""
 
@@ -177,13 +181,20 @@ class _Book:
 
     def out_of_range(self, j: int, nodes) -> set[int]:
         """Those of ``nodes`` outside POI j's standoff (vlmplan.constraints) for the box its
-        judge-confirmed views locate now (from the first one on: a hard limit of the user's, not
-        evidence; revised as the box is); empty without a standoff or a confirmed view."""
+        judge-confirmed views locate now (a hard limit of the user's, revised as the box is), once
+        ``STANDOFF_MIN_VIEWS`` views (or ``verify_min_views``, if more) have confirmed it, enough
+        for the robust fit to vote out a mask of another object (vlmplan.locate.locate_robust):
+        one or two views' masks may be another object's (the sim segmenter grounds the wrong one
+        at a stated rate), and a standoff measured from them would rule out every true viewpoint
+        (ship_hull's bow from 33 m, sim:gpt-4o); empty without a standoff or such a box."""
         p = self.task.pois[j]
         nodes = list(nodes)
-        if not nodes or not has_standoff(p) or not self.confirmed[j]:
+        if not nodes or not has_standoff(p) or self.confirmed[j] < max(STANDOFF_MIN_VIEWS,
+                                                                       self.config.verify_min_views):
             return set()
         box = self.pool.boxes()[j]
+        if box is None:
+            return set()
         ok = standoff_ok(self.nodes[nodes], box, p, self.config.sensor, self.pool.points[j])
         return {i for i, keep in zip(nodes, ok) if not keep}
 
