@@ -81,6 +81,21 @@ def test_an_upper_bound_on_a_large_sampled_surface_looks_at_its_nearest_points_n
     assert surface_distance_estimate_m(p, box, np.vstack([wall, stray]), NEAR_QUANTILE)[0] >= 2.0
 
 
+def test_new_viewpoints_may_be_drawn_near_a_side_no_mask_covers():
+    """Masks so far only of the box's -x face: a viewpoint 1 m off its +x face is 3 m from every
+    mask point, so it does not serve a 'within 1.5 m' (the masks say so), but it is a place worth
+    looking from (the filter for drawing new viewpoints measures to the box)."""
+    from vlmplan.constraints import standoff_filter
+
+    y, z = np.meshgrid(np.linspace(-1, 1, 9), np.linspace(0, 2, 9))
+    west = np.stack([np.full(y.size, -1.0), y.ravel(), z.ravel()], axis=1)
+    poi = vp.POI("thing", "arbitrary", distance_m=(None, 1.5))
+    east = np.array([[2.0, 0.0, 1.0]])
+    assert not standoff_ok(east, BOX, poi, surface_m=west)[0]
+    assert standoff_filter(poi, BOX, Sensor(), west)(east)[0]
+    assert not standoff_filter(poi, BOX, Sensor(), west)(np.array([[2.6, 0.0, 1.0]]))[0], "the box still bounds it"
+
+
 def test_gsd_and_fill_restrict_like_their_distances():
     s = Sensor()
     gsd = vp.POI("thing", "arbitrary", gsd_cm=1.0)

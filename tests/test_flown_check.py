@@ -148,3 +148,39 @@ def test_a_sim_judge_errs_about_a_photo_independently(toy_scene):
     wrong6 = [not judge.answer(obj, "over", x, [500] * 6, (48, 48), truth).relation_ok for x in pts]
     wrongp = [not judge.answer(obj, "over", x, [500], (48, 48), truth, photo=True).relation_ok for x in pts]
     assert wrong6 != wrongp and 0.3 < np.mean(wrongp) < 0.7
+
+
+def test_the_camera_aims_where_the_segmenter_finds_the_poi_in_the_flown_picture(toy_scene):
+    """A located box off the POI (a mask that bled onto the sky) against the judged view's mask:
+    the keyframe the segmenter finds the POI in wins; agreeing aims render nothing."""
+    from vlmplan.flown_check import AIM_SPREAD_DEG, choose_aims
+    from vlmplan.segment import make_segmenter
+
+    seg = make_segmenter("ground-truth")
+    boat = toy_scene.object("boat")
+    c = np.asarray(boat.bounds, float).mean(axis=0)
+    x = c + np.array([0.0, -12.0, 6.0])
+    away = x + np.array([0.0, 0.0, 30.0])  # straight up: the boat is out of frame
+    poi = POI("boat", "arbitrary")
+    assert choose_aims(toy_scene, seg, [poi], x[None], [[away, c]]) == [1]
+    assert choose_aims(toy_scene, seg, [poi], x[None], [[c, away]]) == [0]
+    assert choose_aims(toy_scene, None, [poi], x[None], [[away, c]]) == [0], "no segmenter, no choice"
+    tilt = c + np.array([0.0, 0.0, 0.9 * np.tan(np.radians(AIM_SPREAD_DEG)) * np.linalg.norm(c - x)])
+    calls = []
+
+    class Counting:
+        def segment(self, *a, **k):
+            calls.append(1)
+            return seg.segment(*a, **k)
+
+    assert choose_aims(toy_scene, Counting(), [poi], x[None], [[c, tilt]]) == [0] and not calls
+
+
+def test_the_flight_flown_is_the_checked_one_with_most_passes_the_latest_on_a_tie():
+    from vlmplan.pipeline import flight_to_fly
+
+    assert flight_to_fly([]) is None
+    assert flight_to_fly([1]) == 0
+    assert flight_to_fly([2, 1]) == 0, "a replan that passes fewer pictures is not flown"
+    assert flight_to_fly([1, 2, 2]) == 2 and flight_to_fly([0, 0, 0]) == 2
+    assert flight_to_fly([1, 3, 2]) == 1

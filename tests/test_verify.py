@@ -173,3 +173,64 @@ def test_a_poi_never_salient_gets_viewpoints_around_its_glimpses(toy_scene):
     (visit,) = rt.visits
     assert visit.node >= roadmap.n and visit.saliency > cfg.saliency_threshold and visit.judgement.yes
     assert visit.saliency > sal[sal <= cfg.saliency_threshold].max()  # seen better than from any old node
+
+
+def _standoff_book(toy_scene, pool_points, confirmed, own=None):
+    """A verifier's book for one POI 'boat' within 2 m, two prospects: node 0 beside the boat,
+    node 1 20 m away (``own``: node 1's own mask points)."""
+    from vlmplan.geometry import flight_region
+    from vlmplan.segment import make_segmenter
+    from vlmplan.verify import _Book, _Prospect
+
+    task = Task((POI("boat", "arbitrary", distance_m=(None, 2.0)),))
+    book = _Book(toy_scene, task, make_segmenter("ground-truth"), PerceiveConfig(), 0)
+    c = np.asarray(toy_scene.object("boat").bounds, float)
+    top = c[1] + [0.0, 0.0, 1.0]
+    book.nodes = np.array([top, top + [20.0, 0.0, 0.0]])
+    mine = np.zeros((0, 3)) if own is None else own
+    book.prospects[0] = {0: _Prospect(0, 0, 1.0, None, None, np.zeros((0, 3)), None),
+                         1: _Prospect(1, 0, 1.0, None, None, mine, None)}
+    book.pool.add(0, pool_points)
+    book.confirmed[0] = confirmed
+    return book, c, flight_region(toy_scene)
+
+
+def test_a_standoff_rules_out_far_prospects_from_the_first_confirmed_view(toy_scene):
+    bounds = np.asarray(toy_scene.object("boat").bounds, float)
+    surface = bounds[0] + np.random.default_rng(0).random((200, 3)) * (bounds[1] - bounds[0])
+    book, *_ = _standoff_book(toy_scene, surface, confirmed=1)
+    assert book.out_of_range(0, [0, 1]) == {1}
+
+
+def test_a_box_from_one_view_no_viewpoint_can_keep_the_standoff_of_is_not_trusted(toy_scene):
+    """One view's mask of something far above the flight region (another object's): its standoff
+    cannot be kept anywhere, so it rules nothing out, until enough views confirm such a box."""
+    from vlmplan.verify import STANDOFF_MIN_VIEWS
+
+    book, _, region = _standoff_book(toy_scene, np.zeros((200, 3)), confirmed=1)
+    high = region[1] + [0.0, 0.0, 50.0]
+    book.pool = type(book.pool)(1)
+    book.pool.add(0, high + np.random.default_rng(1).random((200, 3)))
+    assert book.out_of_range(0, [0, 1]) == set()
+    book.confirmed[0] = STANDOFF_MIN_VIEWS
+    assert book.out_of_range(0, [0, 1]) == {0, 1}
+
+
+def test_a_prospect_whose_own_mask_is_near_is_within_reach(toy_scene):
+    """The confirmed views saw the boat's west face and the top edge of its east face; node 1,
+    1 m off the middle of the east face, is 1.1 m from every one of those points, over a 'within
+    1.05 m'. Its own view's mask (the east face's middle, inside the located box) says it is
+    1 m away: it stays a prospect, to be asked about; without that mask it is ruled out."""
+    lo, hi = np.asarray(toy_scene.object("boat").bounds, float)
+    y, z = np.meshgrid(np.linspace(lo[1], hi[1], 9), np.linspace(lo[2], hi[2], 9))
+    west = np.stack([np.full(y.size, lo[0]), y.ravel(), z.ravel()], axis=1)
+    edge = np.stack([np.full(9, hi[0]), np.linspace(lo[1], hi[1], 9), np.full(9, hi[2])], axis=1)
+    mid = 0.5 * (lo + hi)
+    node = np.array([hi[0] + 1.0, mid[1], mid[2]])
+    face = np.array([hi[0], mid[1], mid[2]]) + [0.0, 0.1, 0.1] * np.random.default_rng(2).uniform(-1, 1, (30, 3))
+    task_hi = 1.05
+    for own, out in ((None, {1}), (face, set())):
+        book, *_ = _standoff_book(toy_scene, np.vstack([west, edge] * 3), confirmed=1, own=own)
+        book.task = Task((POI("boat", "arbitrary", distance_m=(None, task_hi)),))
+        book.nodes[1] = node
+        assert book.out_of_range(0, [1]) == out

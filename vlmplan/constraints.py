@@ -140,10 +140,12 @@ def surface_distance_estimate_m(points_m: np.ndarray, box: Box, surface_m: np.nd
 
 
 def standoff_ok(points_m: np.ndarray, box: Box | None, poi: POI, sensor: Sensor = Sensor(),
-                surface_m: np.ndarray | None = None) -> np.ndarray:
+                surface_m: np.ndarray | None = None, upper_by_box: bool = False) -> np.ndarray:
     """(n,) bool: viewpoints (n, 3) metres from which POI ``poi``, located at ``box`` (its mask
     points ``surface_m``, optional), may be seen within its standoff (module docstring). All True
-    without a standoff or before a box is located."""
+    without a standoff or before a box is located. ``upper_by_box``: the upper bound against the
+    distance to the box alone (never more than the surface's: where a viewpoint *may* be near
+    enough), for drawing new viewpoints (:func:`standoff_filter`)."""
     p = np.atleast_2d(np.asarray(points_m, float))
     if box is None or not has_standoff(poi):
         return np.ones(len(p), bool)
@@ -152,7 +154,7 @@ def standoff_ok(points_m: np.ndarray, box: Box | None, poi: POI, sensor: Sensor 
     if lo > 0:
         ok &= surface_distance_estimate_m(p, box, surface_m) >= lo
     if math.isfinite(hi):
-        ok &= surface_distance_estimate_m(p, box, surface_m, NEAR_QUANTILE) <= hi
+        ok &= surface_distance_estimate_m(p, box, None if upper_by_box else surface_m, NEAR_QUANTILE) <= hi
     if poi.fill is not None:
         ok &= np.linalg.norm(p - box.center, axis=1) <= sensor.distance_for_fill_m(poi.fill, box.radius)
     return ok
@@ -161,10 +163,14 @@ def standoff_ok(points_m: np.ndarray, box: Box | None, poi: POI, sensor: Sensor 
 def standoff_filter(poi: POI, box: Box | None, sensor: Sensor = Sensor(), surface_m: np.ndarray | None = None):
     """``within(points) -> bool mask`` for :func:`vlmplan.locate.relation_viewpoints`: where new
     viewpoints for ``poi`` (located at ``box``, mask points ``surface_m``) may be drawn; None
-    without a standoff."""
+    without a standoff. An upper bound is checked against the box, not the mask points: the
+    masks so far may not cover the side the relation faces (monastery's main gate, in front from
+    within 3 m: seen from three other sides, no viewpoint in front was within 3 m of a mask point,
+    and refinement drew none), and a drawn viewpoint is only a place to look; whether it serves
+    is checked on the mask points its own views add."""
     if box is None or not has_standoff(poi):
         return None
-    return lambda points_m: standoff_ok(points_m, box, poi, sensor, surface_m)
+    return lambda points_m: standoff_ok(points_m, box, poi, sensor, surface_m, upper_by_box=True)
 
 
 def standoff_text(poi: POI, sensor: Sensor = Sensor()) -> str:

@@ -84,6 +84,37 @@ def flown_views(scene: Scene, positions: np.ndarray, directions: np.ndarray, siz
     return render_many(scene, cams, names=["camera"] * len(cams)) if cams else []
 
 
+AIM_SPREAD_DEG = 5.0
+"""Aims closer than this in angle are the same aim (no keyframe is rendered to choose)."""
+
+
+def choose_aims(scene: Scene, segmenter: Segmenter | None, pois: Sequence[POI], positions: np.ndarray,
+                aims: Sequence[Sequence[np.ndarray]], size: tuple[int, int] = (512, 384),
+                fov_y_deg: float = 50.0) -> list[int]:
+    """Per POI (positions (k, 3) metres: where the camera will be), the index into its ``aims``
+    (candidate target points, the first the default) whose flown keyframe the plan's segmenter
+    finds it most salient in. The camera aims at a POI's located box, and a box fitted to masks
+    that bled onto the river, or grounded the other pier, points the one flown picture away from
+    the POI (bridge: the east pier at saliency 0.0 from 55 m, three replans over, every one aimed
+    at the same wrong box); the judged view's own mask is the other aim. Rendering costs a
+    keyframe per aim, no judge call. Without a segmenter, or where the aims agree within
+    ``AIM_SPREAD_DEG``, the default. Ties keep the default."""
+    out = []
+    for p, x, cand in zip(pois, np.asarray(positions, float).reshape(-1, 3), aims):
+        cand = [np.asarray(a, float) for a in cand if a is not None and np.linalg.norm(np.asarray(a, float) - x) > 1e-6]
+        if segmenter is None or len(cand) < 2:
+            out.append(0)
+            continue
+        d = np.stack([(a - x) / np.linalg.norm(a - x) for a in cand])
+        if np.degrees(np.arccos(np.clip(d @ d[0], -1.0, 1.0))).max() < AIM_SPREAD_DEG:
+            out.append(0)
+            continue
+        views = flown_views(scene, np.repeat(x[None], len(cand), axis=0), d, size, fov_y_deg)
+        sal = [float(segmenter.segment(v, p.name, scene, None, 0).saliency) for v in views]
+        out.append(int(np.argmax(sal)) if max(sal) > sal[0] else 0)
+    return out
+
+
 def check_flown(scene: Scene, pois: Sequence[POI], vlm: VLM, positions: np.ndarray, directions: np.ndarray,
                 size: tuple[int, int] = (512, 384), fov_y_deg: float = 50.0, request: str | None = None,
                 segmenter: Segmenter | None = None,

@@ -330,7 +330,7 @@ def point_triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.n
         t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
         denom = va + vb + vc
         v, w = vb / denom, vc / denom
-    face = a + ab * v[:, None] + ac * w[:, None]
+        face = a + ab * v[:, None] + ac * w[:, None]  # NaN on a degenerate triangle: a vertex or edge wins
     conds = [
         (d1 <= 0) & (d2 <= 0),  # vertex a
         (d3 >= 0) & (d4 <= d3),  # vertex b

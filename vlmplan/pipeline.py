@@ -22,7 +22,7 @@ import numpy as np
 from .constraints import (altitude_band, altitude_certificate, banded_scene, check_holds_fit, fenced_scene,
                           fit_duration, limited_vehicle, poi_holds_s, scale_limits, standoff_ok, standoff_text)
 from .errors import NoCandidates, TaskError
-from .flown_check import FlownAnswer, check_flown, flown_warnings
+from .flown_check import FlownAnswer, check_flown, choose_aims, flown_warnings
 from .geometry import collider, flight_region
 from .keep_out import check_ends_outside, locate_keep_outs, scene_with_columns
 from .limit_grades import grade_limits
@@ -169,6 +169,7 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
                                              and config.perceive.evidence == "combined") else 0
     smooth_calls = flight.smoothed.calls
     last: dict[int, FlownAnswer] = {}  # per POI, its latest flown answer
+    checked: list = []  # per flight checked: (passes, round, roadmap, perception, route, flight, answers)
     for r in range(checks):
         nodes = {c.poi_index: c.node for c in rt.visits}
         ask = [j for j in range(len(task.pois)) if not (j in last and _same_visit(last[j], nodes.get(j), flight, j,
@@ -186,6 +187,7 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
                 verifier.add_flown(j, nodes[j], last[j].yes)
         answers = [last[j] for j in range(len(task.pois))]
         passed = all(a.yes for a in answers)
+        checked.append((sum(a.yes for a in answers), r, roadmap, perception, rt, flight, dict(last)))
         if r == checks - 1 and not passed:
             break  # out of replans: fly the checked plan, its flown 'no's reported
         with _timed(timings, "perceive"):  # the answers are evidence: verify and route again
@@ -202,9 +204,16 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         flight = _fly(scene, task, vlm, config, roadmap, perception, rt, segmenter, request, start, end, timings,
                   smooth_answers, fenced)
         smooth_calls += flight.smoothed.calls
+    flown_now = flown
+    b = flight_to_fly([c[0] for c in checked])  # the flight is always the last checked one
+    if b is not None and b != len(checked) - 1:  # a replan passed fewer pictures: fly the better one
+        passes, r_best, roadmap, perception, rt, flight, kept = checked[b]
+        flown_now = list(kept.values())
+        warnings.append(f"flown check: the flight of replan {r_best} is flown: its pictures passed {passes} of "
+                        f"{len(task.pois)} POIs, more than any later replan's")
     warnings += flight.warnings + confidence_warnings(rt, config.perceive, eager=verifier is None,
                                                   answers=perception.extra.get("answers_per_poi")) \
-        + flown_warnings(flown) + standoff_warnings(task, flight.visit_pos, perception, config.perceive)
+        + flown_warnings(flown_now) + standoff_warnings(task, flight.visit_pos, perception, config.perceive)
     scene = plan_scene  # the plan keeps the scene as given (the band is the task's, in plan.json)
     sm, targets, tres, schedule = flight.smoothed, flight.targets, flight.trajopt, flight.schedule
     sample_t, dirs, visit_pos, visit_dirs = flight.sample_t, flight.dirs, flight.visit_pos, flight.visit_dirs
@@ -251,6 +260,32 @@ class _Flight:
     """Whether the control points keep the task's altitude band (None: the task has none)."""
 
 
+def flight_to_fly(passes: list[int]) -> int | None:
+    """Of the flights the flown check saw (``passes``: per flight in order, the POIs whose picture
+    passed), the one to fly: the most passes, the latest on a tie (it has the most evidence
+    behind it); None without any. A replan can move a visit that passed to fix one that did not
+    and lose both; what was checked and passed is not thrown away for it."""
+    if not passes:
+        return None
+    return max(range(len(passes)), key=lambda k: (passes[k], k))
+
+
+def _aims_seen(scene, task, segmenter, config: PlanConfig, sm, rt, targets: dict) -> dict:
+    """Each POI's camera target: the located box's centre (vlmplan.orient.camera_targets) or its
+    judged view's mask, whichever the flown keyframe from its waypoint shows it more salient in
+    (vlmplan.flown_check.choose_aims; the segmenter only, no judge call)."""
+    where = {i: w for w, serves in enumerate(sm.pois) for i in serves}
+    by_poi = {c.poi_index: c for c in rt.visits}
+    idx = [i for i in sorted(targets) if i in where and i in by_poi]
+    if not idx or segmenter is None:
+        return targets
+    alts = [[targets[i], sm.poi_targets.get(i, by_poi[i].target) if sm.poi_targets.get(i) is not None
+             else by_poi[i].target] for i in idx]
+    pick = choose_aims(scene, segmenter, [task.pois[i] for i in idx], sm.positions[[where[i] for i in idx]], alts,
+                       config.keyframe_size, config.keyframe_fov_deg)
+    return {**targets, **{i: np.asarray(a[k], float) for i, a, k in zip(idx, alts, pick)}}
+
+
 def _fly(scene, task, vlm, config: PlanConfig, roadmap, perception, rt, segmenter, request, start, end,
          timings: dict, answers: dict | None = None, fenced: Scene | None = None) -> _Flight:
     """Smooth the route, optimise the trajectory and schedule the camera (paper II-b, III).
@@ -272,6 +307,7 @@ def _fly(scene, task, vlm, config: PlanConfig, roadmap, perception, rt, segmente
         targets, missing = camera_targets(sm.positions, sm.pois, sm.poi_targets, rt.visits, VIEW_DIRS,
                                           perception.located)
         warnings += missing
+        targets = _aims_seen(scene, task, segmenter, config, sm, rt, targets)
         dwell = dwell_times(sm.positions, sm.pois, targets, yaw_max, config.camera, holds)
         tres = optimize_with_dwells(collider(fenced if fenced is not None else scene), sm.positions, sm.is_poi,
                                     dwell, tcfg)

@@ -103,9 +103,11 @@ class PlanConfig:
     its visit (vlmplan.flown_check); a 'no' is evidence and the plan is verified, routed and flown
     again. Runs with lazy verification and ``perceive.evidence='combined'`` (the 'single' policy
     and the eager pass keep the paper's one-answer plan)."""
-    flown_replans: int = 2
+    flown_replans: int = 4
     """Most replans after flown 'no's (each costs one call per POI for its check, plus whatever
-    the re-verification asks)."""
+    the re-verification asks; only a plan whose pictures the check turns down pays). Measured on
+    the 16 sim:gpt-4o robustness plans that failed a POI (docs/experiments.md): 2 replans served
+    17 of their 34 POIs at 27.1 calls, 5 served 22 at 38.1."""
 
     def __post_init__(self):
         check_fields(self, "config", RULES)  # one ConfigError naming the field, what it must be and what it got

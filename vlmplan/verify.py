@@ -54,11 +54,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .constraints import has_standoff, standoff_filter, standoff_ok
+from .constraints import has_standoff, standoff_filter, standoff_ok, surface_bounds_m
 from .errors import NoCandidates
 from .evidence import (EvidenceConfig, EvidenceState, JudgeReliability, PoiEvidence, answer_log_odds, confidence,
                        geometry_log_odds, judge_reliability, prior_log_odds, saliency_log_odds)
 from .front_belief import FrontBelief
+from .geometry import flight_region
 from .locate import PointPool, mask_points, mask_target, relation_possible, relation_viewpoints
 from .perceive import Candidate, Perception, PerceiveConfig, perceive_roadmap, refine
 from .prm import Roadmap, extend_roadmap, refinement_samples
@@ -100,7 +101,7 @@ class _Prospect:
 
 
 STANDOFF_MIN_VIEWS = 3
-"""Judge-confirmed views before a standoff rules viewpoints out (:meth:`_Book.out_of_range`)."""
+"""Judge-confirmed views before a standoff may rule out every prospect (:meth:`_Book.out_of_range`)."""
 
 
 class _Book:
@@ -181,22 +182,47 @@ class _Book:
 
     def out_of_range(self, j: int, nodes) -> set[int]:
         """Those of ``nodes`` outside POI j's standoff (vlmplan.constraints) for the box its
-        judge-confirmed views locate now (a hard limit of the user's, revised as the box is), once
-        ``STANDOFF_MIN_VIEWS`` views (or ``verify_min_views``, if more) have confirmed it, enough
-        for the robust fit to vote out a mask of another object (vlmplan.locate.locate_robust):
-        one or two views' masks may be another object's (the sim segmenter grounds the wrong one
-        at a stated rate), and a standoff measured from them would rule out every true viewpoint
-        (ship_hull's bow from 33 m, sim:gpt-4o); empty without a standoff or such a box."""
+        judge-confirmed views locate now (a hard limit of the user's, revised as the box is), from
+        the first confirmed view on. Until ``STANDOFF_MIN_VIEWS`` views confirm it, enough for the
+        robust fit to vote out a mask of another object (vlmplan.locate.locate_robust), a box whose
+        standoff no point of the flight region can keep is not trusted (one view's mask may be
+        another object's: the sim segmenter grounds the wrong one at a stated rate, and
+        city_block's water tank located 40 m above its roof, out of the altitude band, which ruled
+        out every true viewpoint); empty without a standoff or a confirmed view."""
         p = self.task.pois[j]
         nodes = list(nodes)
-        if not nodes or not has_standoff(p) or self.confirmed[j] < max(STANDOFF_MIN_VIEWS,
-                                                                       self.config.verify_min_views):
+        if not nodes or not has_standoff(p) or not self.confirmed[j]:
             return set()
         box = self.pool.boxes()[j]
         if box is None:
             return set()
-        ok = standoff_ok(self.nodes[nodes], box, p, self.config.sensor, self.pool.points[j])
+        if self.confirmed[j] < STANDOFF_MIN_VIEWS and not self._standoff_reachable(j, box):
+            return set()
+        ok = self._standoff_ok(j, nodes, box)
         return {i for i, keep in zip(nodes, ok) if not keep}
+
+    def _standoff_reachable(self, j: int, box) -> bool:
+        """Can any point of the flight region be within POI j's upper standoff of ``box``?"""
+        _, hi = surface_bounds_m(self.task.pois[j], self.config.sensor)
+        if not np.isfinite(hi):
+            return True
+        region = flight_region(self.scene)
+        b_lo, b_hi = np.asarray(box.bounds, float)
+        gap = np.maximum(0.0, np.maximum(b_lo - region[1], region[0] - b_hi))
+        return float(np.linalg.norm(gap)) <= hi
+
+    def _standoff_ok(self, j: int, nodes: list[int], box) -> np.ndarray:
+        """(len(nodes),) bool: within POI j's standoff measured on the mask points of its confirmed
+        views, or on the node's own mask (a prospect's view shows the surface near it: a side of a
+        large object no confirmed view saw, such as monastery's main gate from the front, would
+        else stay out of reach, never asked about, its points never added)."""
+        p, sensor = self.task.pois[j], self.config.sensor
+        ok = standoff_ok(self.nodes[nodes], box, p, sensor, self.pool.points[j])
+        for k in np.flatnonzero(~ok):
+            pr = self.prospects[j].get(nodes[k])
+            if pr is not None and len(pr.points):
+                ok[k] = standoff_ok(self.nodes[nodes[k]], box, p, sensor, pr.points)[0]
+        return ok
 
     def in_range(self, j: int, nodes) -> list[int]:
         """``nodes`` within POI j's standoff, or all of them when none is (the plan then goes
