@@ -270,3 +270,22 @@ def test_a_real_judge_gets_the_scene_s_names_only_when_asked(files):
         task = extract_task(judge, "fly over the crate", None, scene, scene_hint=hint)
         assert task.pois[0].name == "crate"
         assert ("Known objects in this scene" in judge.texts[0]) is hint
+
+
+def test_a_low_confidence_warning_says_how_many_answers_it_had():
+    """Settled after the budget: the budget is named; settled because refinement found nothing
+    more to ask about after one answer: that one answer is, not a budget that never ran out."""
+    from types import SimpleNamespace
+
+    from vlmplan.perceive import PerceiveConfig
+    from vlmplan.pipeline import confidence_warnings
+    from vlmplan.vlm import Judgement
+
+    cfg = PerceiveConfig()
+    visit = SimpleNamespace(poi="logo", poi_index=0, low_confidence=True, confidence=0.01,
+                            judgement=Judgement("logo", True, False, "", "", 0))
+    route = SimpleNamespace(visits=[visit])
+    spent, early = (confidence_warnings(route, cfg, answers=[n])[0] for n in (cfg.evidence_budget, 1))
+    assert f"evidence budget of {cfg.evidence_budget} calls ran out" in spent
+    assert "after 1 judge answer(s)" in early and "ran out" not in early
+    assert "perhaps the POI is not in this scene" in early, "the judge said no there"
