@@ -1,11 +1,11 @@
 # The two commands a newcomer needs: `make demo` and `make test`. Both install from the lock file
-# (requirements.txt: the exact versions that passed, made by `make lock`); pyproject.toml keeps
+# (requirements.lock: the exact versions that passed, made by `make lock`); pyproject.toml keeps
 # the ranges for people installing vlmplan into their own environment, and `make test-latest` runs
 # the same suite against the newest versions those ranges allow.
 PY ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
-LOCK := requirements.txt
+LOCK := requirements.lock
 STAMP_CORE := $(VENV)/.stamp-core
 STAMP_ALL := $(VENV)/.stamp-all
 LATEST := .venv-latest
@@ -47,7 +47,7 @@ test-latest:
 	$(LATEST)/bin/pip freeze --all --exclude-editable > $(LATEST)/versions.txt
 	$(MAKE) --no-print-directory suite BIN=$(LATEST)/bin
 
-# regenerate requirements.txt: a fresh venv from pyproject's ranges, frozen (run `make test` after,
+# regenerate requirements.lock: a fresh venv from pyproject's ranges, frozen (run `make test` after,
 # and commit the lock only if it passes). torch is written without its +cpu local version, which
 # PEP 440 lets `torch==2.13.0` match on machines that have the CPU build
 lock:

@@ -1,6 +1,6 @@
 # conda users: `conda env create -f environment.yml && conda activate vlmplan`
 # Mirrors pyproject.toml; pip installs the project itself with every extra, held to the exact
-# versions of the lock (requirements.txt, the versions `make test` passed with) as constraints.
+# versions of the lock (requirements.lock, the versions `make test` passed with) as constraints.
 name: vlmplan
 channels:
   - conda-forge
@@ -16,7 +16,7 @@ dependencies:
   - pillow>=10
   - pyyaml>=6
   - pip:
-      - -c requirements.txt    # the lock: pip's packages at the versions that passed
+      - -c requirements.lock    # the lock: pip's packages at the versions that passed
       - embreex>=2.17
       - highspy>=1.7
       - jax>=0.4.30

@@ -1,4 +1,4 @@
-"""The locked environment (requirements.txt, made by `make lock`) against pyproject's ranges.
+"""The locked environment (requirements.lock, made by `make lock`) against pyproject's ranges.
 
 `make demo` and `make test` install with the lock as pip constraints, so every package the
 project or one of its extras names must be pinned there, exactly, at a version its range admits.
@@ -11,7 +11,7 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-LOCK = ROOT / "requirements.txt"
+LOCK = ROOT / "requirements.lock"
 PIN = re.compile(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==([0-9][0-9A-Za-z.+!-]*)$")
 
 
@@ -25,7 +25,7 @@ def _lock() -> dict[str, str]:
         if not line.strip() or line.startswith("#"):
             continue
         m = PIN.match(line.strip())
-        assert m, f"requirements.txt: {line!r} is not an exact pin name==version"
+        assert m, f"requirements.lock: {line!r} is not an exact pin name==version"
         assert _norm(m.group(1)) not in pins, f"{m.group(1)} pinned twice"
         pins[_norm(m.group(1))] = m.group(2)
     return pins
@@ -49,7 +49,7 @@ def test_every_requirement_is_pinned_within_its_range():
         if req.marker is not None and not req.marker.evaluate({"sys_platform": "linux", "platform_machine": "x86_64"}):
             continue  # the lock is for Linux x86-64 (its header says so)
         name = _norm(req.name)
-        assert name in pins, f"{req.name} (pyproject: {text!r}) is not in requirements.txt; run make lock"
+        assert name in pins, f"{req.name} (pyproject: {text!r}) is not in requirements.lock; run make lock"
         assert req.specifier.contains(pins[name], prereleases=True), f"{req.name}=={pins[name]} is outside {text!r}"
         checked += 1
     assert checked >= 20
