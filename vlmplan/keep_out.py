@@ -134,6 +134,12 @@ def locate_keep_out(scene, roadmap, keep: KeepOut, vlm, segmenter, render_size: 
     return KeepOutVolume(keep.name, keep.margin_m, box, footprint, z, vlm.usage.calls - before)
 
 
+def _view_points(entry) -> np.ndarray:
+    """(m, 3) the lifted mask points of one (saliency, where, view index, segmentation, views)."""
+    _, _, vi, seg, views = entry
+    return mask_points(views[vi], seg, max_points=300)
+
+
 AGREE_FRAC = 0.5
 """An unasked view's mask joins the fit when this share of its points lies near the confirmed ones."""
 AGREE_GROW = 0.5
@@ -147,7 +153,7 @@ def _fit_anchored(said_yes: list, others: list) -> Box | None:
     view's mask of another object (the house a window is on: the sim segmenter grounds the
     largest object in view at a stated rate) lies elsewhere and stays out; without the anchor it
     swamped the fit (window 7 of fzk_haus had located as the whole house, 18 x 12 m)."""
-    yes_pts = [mask_points(views[vi], seg, max_points=300) for _, _, vi, seg, views in said_yes]
+    yes_pts = [_view_points(e) for e in said_yes]
     anchor = locate(np.concatenate(yes_pts), min_points=1)
     pool = PointPool(1)
     for pts in yes_pts:
@@ -155,8 +161,8 @@ def _fit_anchored(said_yes: list, others: list) -> Box | None:
     if anchor is not None:
         lo, hi = np.asarray(anchor.bounds, float)
         grow = AGREE_GROW * (hi - lo) + 1e-3
-        for _, _, vi, seg, views in others:
-            pts = mask_points(views[vi], seg, max_points=300)
+        for e in others:
+            pts = _view_points(e)
             near = np.all((pts >= lo - grow) & (pts <= hi + grow), axis=1) if len(pts) else np.zeros(0, bool)
             if len(pts) and near.mean() >= AGREE_FRAC:
                 pool.add(0, pts)
@@ -173,8 +179,8 @@ def _closer_views(scene, roadmap, name: str, seen: list, segmenter, render_size:
     only glimpsed, from afar, or is thin): the most salient of ``CLOSER_DRAWS`` x ``n`` draws.
     Empty where the masks fit no box."""
     pool = PointPool(1, seed=seed)
-    for _, _, vi, seg, views in seen:
-        pool.add(0, mask_points(views[vi], seg, max_points=300))
+    for e in seen:
+        pool.add(0, _view_points(e))
     box = pool.boxes()[0]
     if box is None:
         return []

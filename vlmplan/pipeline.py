@@ -279,8 +279,8 @@ def _aims_seen(scene, task, segmenter, config: PlanConfig, sm, rt, targets: dict
     idx = [i for i in sorted(targets) if i in where and i in by_poi]
     if not idx or segmenter is None:
         return targets
-    alts = [[targets[i], sm.poi_targets.get(i, by_poi[i].target) if sm.poi_targets.get(i) is not None
-             else by_poi[i].target] for i in idx]
+    mask = {i: by_poi[i].target if sm.poi_targets.get(i) is None else sm.poi_targets[i] for i in idx}
+    alts = [[targets[i], mask[i]] for i in idx]
     pick = choose_aims(scene, segmenter, [task.pois[i] for i in idx], sm.positions[[where[i] for i in idx]], alts,
                        config.keyframe_size, config.keyframe_fov_deg)
     return {**targets, **{i: np.asarray(a[k], float) for i, a, k in zip(idx, alts, pick)}}

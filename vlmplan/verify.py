@@ -101,7 +101,8 @@ class _Prospect:
 
 
 STANDOFF_MIN_VIEWS = 3
-"""Judge-confirmed views before a standoff may rule out every prospect (:meth:`_Book.out_of_range`)."""
+"""Judge-confirmed views before a box whose standoff no point of the flight region can keep is
+trusted (:meth:`_Book.out_of_range`)."""
 
 
 class _Book:
