@@ -159,8 +159,12 @@ def _sequential(scene, rt, task, judge, margin, config=SmoothConfig()):
                 if np.linalg.norm(new - pos[w]) < tol:
                     break
                 ok = col.segments_free(np.stack([pos[w - 1], new]), np.stack([new, pos[w + 1]]), margin).all()
+                gain = (np.linalg.norm(pos[w - 1] - pos[w]) + np.linalg.norm(pos[w] - pos[w + 1])
+                        - np.linalg.norm(pos[w - 1] - new) - np.linalg.norm(new - pos[w + 1]))
                 if ok and pois[w]:
                     key = (new.round(9).tobytes(), tuple(pois[w]))
+                    if key not in memo and gain < config.min_gain * scene.diagonal:
+                        break  # not worth a call, nor any smaller step
                     if key not in memo:
                         memo[key] = check_pois(scene, new, [task.pois[i] for i in pois[w]], judge, None, PCFG)[0]
                     ok = memo[key]
@@ -175,13 +179,24 @@ def _sequential(scene, rt, task, judge, margin, config=SmoothConfig()):
 
 
 def test_waves_give_the_sequential_result_in_fewer_rounds(setup):
-    """From a take-off to a landing (roadmap nodes), every POI waypoint is interior and moves."""
+    """From a take-off to a landing (roadmap nodes), every POI waypoint is interior and moves.
+    min_gain=0 asks for every move (the paper); the default skips the calls for tiny gains, and
+    the sequential sweep with the same rule ends exactly where the waves do."""
     scene, task, roadmap, _, _ = setup
     perception = perceive_roadmap(scene, roadmap, task, OracleJudge(), PCFG, progress=False)
     rt = build_route(scene, roadmap, perception, start=roadmap.nodes[0], end=roadmap.nodes[-1], method="dp")
-    want = _sequential(scene, rt, task, OracleJudge(), roadmap.margin)
-    counted = OracleJudge()
-    sm = smooth_route(scene, rt, task, counted, roadmap.margin, SmoothConfig(), PCFG)
-    np.testing.assert_allclose(sm.positions, want, atol=1e-12)
-    assert sm.calls == counted.usage.calls > 0
-    assert counted.usage.rounds < counted.usage.calls  # POI waypoints of one wave share a round
+    calls = {}
+    for config in (SmoothConfig(min_gain=0.0, batch_steps=0), SmoothConfig(min_gain=0.0), SmoothConfig()):
+        want = _sequential(scene, rt, task, OracleJudge(), roadmap.margin, config)
+        counted = OracleJudge()
+        sm = smooth_route(scene, rt, task, counted, roadmap.margin, config, PCFG)
+        np.testing.assert_allclose(sm.positions, want, atol=1e-12)
+        assert sm.calls == counted.usage.calls > 0
+        calls[config.min_gain, config.batch_steps] = (counted.usage.calls, counted.usage.rounds, sm.length)
+    n1, rounds1, _ = calls[0.0, 0]  # one step per round: the paper's line search
+    n, rounds, length = calls[0.0, SmoothConfig().batch_steps]
+    assert rounds < rounds1 and n > n1  # a refused step's smaller ones asked together: fewer rounds, more calls
+    assert rounds < n  # POI waypoints of one wave share a round
+    n_gain, rounds_gain, length_gain = calls[SmoothConfig().min_gain, SmoothConfig().batch_steps]
+    assert n_gain < n and rounds_gain <= rounds  # the tiny moves cost calls (and rounds)
+    assert length <= length_gain  # ... and bought a (slightly) shorter path

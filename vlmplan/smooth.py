@@ -10,7 +10,9 @@ VLM-guided smoothing
     new segments and the point are collision-free and, for a POI waypoint, the judge re-confirms
     visibility, saliency and relation from the new point (connectors move without a call).
     Moving toward the neighbours' midpoint never lengthens the path (|a-p|+|p-b| is convex and
-    equals its minimum |a-b| at the midpoint), so the length decreases monotonically.
+    equals its minimum |a-b| at the midpoint), so the length decreases monotonically, and the gain
+    grows with alpha: a POI waypoint whose step would gain less than ``SmoothConfig.min_gain`` is
+    left where it is without a call (no smaller step could gain more).
 """
 
 from __future__ import annotations
@@ -40,6 +42,17 @@ class SmoothConfig:
     """Upper bound on sweeps (each sweep tries every interior waypoint once)."""
     min_move: float = 1e-3
     """Moves shorter than this fraction of the scene diagonal count as no move."""
+    min_gain: float = 2e-3
+    """A POI waypoint's move is put to the judge only when it shortens the path by at least this
+    fraction of the scene diagonal (0.29 m in the 147 m harbour); connectors move for any gain.
+    Late sweeps otherwise spend a call and a round of latency per few centimetres (measured:
+    harbour request 1, sim:gpt-4o seed 0: 32 smoothing rounds, 0 after the first three sweeps
+    gained more than 0.21 m). 0 asks for every move, as the paper does."""
+    batch_steps: int = 3
+    """After a POI waypoint's first refused step, its next this many smaller steps go to the judge
+    in one round; the largest accepted wins, the move the one-step-at-a-time line search makes
+    (a judge answers the same place the same way), for at most this many calls more and up to
+    as many rounds fewer. 0: one step per round (the paper's search)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -189,53 +202,74 @@ def waves(order: list[int]) -> list[list[int]]:
 def _move_wave(scene, col, positions, pois, targets, poi_targets, wave, task, vlm, margin, config, pcfg,
                segmenter, request, located, memo, evidence, tol, answers=None, surface=None) -> int:
     """Try to move every waypoint of ``wave`` toward its neighbours' midpoint (alpha = 1, 1/2, ...
-    until one is accepted), the judge calls of each alpha step in one round; returns the moves."""
-    alpha, mids = {}, {}
+    until one is accepted), the judge calls of a step in one round, and after a waypoint's first
+    refused step its next ``config.batch_steps`` steps in one round (the largest accepted wins,
+    where the one-step-at-a-time search would have stopped); returns the moves."""
+    alpha, mids, refused = {}, {}, set()
     for w in wave:
         if turning_angles(positions[w - 1:w + 2])[1] >= 1e-6:
             alpha[w], mids[w] = 1.0, 0.5 * (positions[w - 1] + positions[w + 1])
     moved = 0
     while alpha:
-        ask = {}  # waypoint -> the position its judge call checks at this step
+        steps = {}  # waypoint -> [(position, None to ask, or the (ok, targets) known)], largest step first
         for w in list(alpha):
-            while alpha[w] >= config.alpha_min:  # the steps that need no call: collisions and remembered answers
-                new = alpha[w] * mids[w] + (1 - alpha[w]) * positions[w]
-                if np.linalg.norm(new - positions[w]) < tol:
-                    alpha[w] = 0.0
-                    break
-                ok, found = _local_check(col, positions, w, new, pois[w], margin, memo)
-                if ok is None:
-                    ask[w] = new
-                    break
-                if ok:
-                    _accept(positions, pois, targets, poi_targets, w, new, found)
-                    moved += 1
-                    alpha[w] = 0.0
-                    break
-                alpha[w] /= 2
-            if alpha[w] < config.alpha_min:
-                del alpha[w]
-        if not ask:
-            continue
-        ws = list(ask)
-        results = check_pois_many(scene, [ask[w] for w in ws], [[task.pois[i] for i in pois[w]] for w in ws], vlm,
-                                  segmenter, pcfg, request,
-                                  [[located[i] if located is not None and i < len(located) else None for i in pois[w]]
-                                   for w in ws], evidence, [list(pois[w]) for w in ws], answers,
-                                  [[surface[i] if surface is not None and i < len(surface) else None for i in pois[w]]
-                                   for w in ws])
-        for w, (ok, tgts) in zip(ws, results):
-            out = (True, dict(zip(pois[w], tgts))) if ok else (False, None)
-            memo[(np.asarray(ask[w], float).round(9).tobytes(), tuple(pois[w]))] = out
-            if ok:
-                _accept(positions, pois, targets, poi_targets, w, ask[w], out[1])
+            steps[w], alpha[w] = _next_steps(col, positions, w, mids[w], alpha[w], pois[w], margin, memo, config,
+                                             tol, scene.diagonal, 1 + (config.batch_steps if w in refused else 0))
+        ask = [(w, k) for w, st in steps.items() for k, (_, known) in enumerate(st) if known is None]
+        if ask:
+            results = check_pois_many(
+                scene, [steps[w][k][0] for w, k in ask], [[task.pois[i] for i in pois[w]] for w, _ in ask], vlm,
+                segmenter, pcfg, request,
+                [[located[i] if located is not None and i < len(located) else None for i in pois[w]] for w, _ in ask],
+                evidence, [list(pois[w]) for w, _ in ask], answers,
+                [[surface[i] if surface is not None and i < len(surface) else None for i in pois[w]] for w, _ in ask])
+            for (w, k), (ok, tgts) in zip(ask, results):
+                out = (True, dict(zip(pois[w], tgts))) if ok else (False, None)
+                memo[(np.asarray(steps[w][k][0], float).round(9).tobytes(), tuple(pois[w]))] = out
+                steps[w][k] = (steps[w][k][0], out)
+        for w, st in steps.items():
+            hit = next(((new, known) for new, known in st if known[0]), None)
+            if hit is not None:
+                _accept(positions, pois, targets, poi_targets, w, hit[0], hit[1][1])
                 moved += 1
                 del alpha[w]
-            else:
-                alpha[w] /= 2
-                if alpha[w] < config.alpha_min:
-                    del alpha[w]
+                continue
+            if st:
+                refused.add(w)
+            if alpha[w] < config.alpha_min:
+                del alpha[w]
     return moved
+
+
+def _next_steps(col, positions, w, mid, alpha, serves, margin, memo, config, tol, diagonal, limit):
+    """Waypoint w's next line-search steps from ``alpha`` down: a list of (position, known), known
+    being (ok, targets) where no call is needed (a collision, a connector, a remembered answer)
+    and None where the judge must be asked (at most ``limit`` of those), ending at the first step
+    known to be accepted; and the alpha to go on from (0 when the search is over)."""
+    out, need = [], 0
+    while alpha >= config.alpha_min:
+        new = alpha * mid + (1 - alpha) * positions[w]
+        if np.linalg.norm(new - positions[w]) < tol:
+            return out, 0.0
+        ok, found = _local_check(col, positions, w, new, serves, margin, memo)
+        if ok is None and _gain(positions, w, new) < config.min_gain * diagonal:
+            return out, 0.0  # not worth a call; smaller steps gain less still
+        alpha /= 2
+        if ok is None:
+            out.append((new, None))
+            need += 1
+            if need >= limit:
+                return out, alpha
+        elif ok:
+            out.append((new, (True, found)))
+            return out, 0.0
+    return out, alpha
+
+
+def _gain(positions, w, new) -> float:
+    """Metres the path shortens by when waypoint w moves to ``new``."""
+    a, p, b = positions[w - 1], positions[w], positions[w + 1]
+    return float(np.linalg.norm(a - p) + np.linalg.norm(p - b) - np.linalg.norm(a - new) - np.linalg.norm(new - b))
 
 
 def _accept(positions, pois, targets, poi_targets, w, new, found) -> None:
