@@ -184,3 +184,22 @@ def test_the_flight_flown_is_the_checked_one_with_most_passes_the_latest_on_a_ti
     assert flight_to_fly([2, 1]) == 0, "a replan that passes fewer pictures is not flown"
     assert flight_to_fly([1, 2, 2]) == 2 and flight_to_fly([0, 0, 0]) == 2
     assert flight_to_fly([1, 3, 2]) == 1
+
+
+def test_a_replan_is_flown_only_where_it_moves_a_failed_poi_to_a_yes():
+    """pipeline._worth_flying: a replan that moves the POI whose flown picture failed to a viewpoint
+    the judge said yes to is flown; one that moves it only to noes, or moves only POIs that passed,
+    is not (the flight checked stands)."""
+    from types import SimpleNamespace as NS
+
+    from vlmplan.pipeline import _worth_flying
+
+    yes = {(0, 5), (1, 7)}  # (POI, node) pairs the judge said yes to
+    verifier = NS(said_yes=lambda j, node: (j, node) in yes)
+    route = lambda *pairs: NS(visits=[NS(poi_index=j, node=n) for j, n in pairs])  # noqa: E731
+    old = route((0, 1), (1, 2))
+    assert _worth_flying(verifier, old, route((0, 5), (1, 2)), failed=[0])
+    assert not _worth_flying(verifier, old, route((0, 3), (1, 2)), failed=[0]), "only to a 'no'"
+    assert not _worth_flying(verifier, old, route((0, 1), (1, 7)), failed=[0]), "only a POI that passed moves"
+    assert _worth_flying(verifier, old, route((0, 3), (1, 7)), failed=[0, 1])
+    assert not _worth_flying(verifier, old, old, failed=[0, 1])

@@ -54,12 +54,13 @@ def limited(yard):
 
 
 def test_without_limits_the_flight_breaks_every_one_of_them(plain):
-    """So that the next test can fail: the plain plan sees the tower from farther than 4 m,
-    flies above 6 m and faster than 1 m/s, and passes the van without stopping."""
+    """So that the next test can fail: the plain plan sees the tower from farther than 4 m, plans
+    through viewpoints above 6 m (its route need not fly there: which one it takes depends on the
+    search), flies faster than 1 m/s, and passes the van without stopping."""
     j = [p.name for p in plain.task.pois].index("tower")
     _, pos, vel = dense(plain)
     assert tower_distance(plain.visit_positions[j]) > 4.0
-    assert pos[:, 2].max() > 6.0 and np.linalg.norm(vel, axis=1).max() > 1.0
+    assert (plain.roadmap.nodes[:, 2] > 6.0).mean() > 0.3 and np.linalg.norm(vel, axis=1).max() > 1.0
     assert plain.metrics["limits"] == []
 
 
@@ -68,6 +69,7 @@ def test_the_limited_plan_keeps_every_limit(limited):
     assert tower_distance(limited.visit_positions[names.index("tower")]) <= 4.0
     t, pos, vel = dense(limited)
     assert pos[:, 2].max() <= 6.0 and limited.trajopt.certified
+    assert limited.roadmap.nodes[:, 2].max() <= 6.0  # the band bounds the viewpoints, not only the curve
     assert np.linalg.norm(vel, axis=1).max() <= 1.0
     j = names.index("van")  # a hover of at least 6 s, the camera on the van throughout
     tv = limited.visit_times["van"]

@@ -234,3 +234,33 @@ def test_a_prospect_whose_own_mask_is_near_is_within_reach(toy_scene):
         book.task = Task((POI("boat", "arbitrary", distance_m=(None, task_hi)),))
         book.nodes[1] = node
         assert book.out_of_range(0, [1]) == out
+
+
+def test_a_poi_turned_down_everywhere_is_asked_in_fewer_rounds(toy_scene, roadmap, monkeypatch):
+    """'combined': a judge that says no to the boat everywhere. After SPECULATE_AFTER noes its next
+    prospects are judged in the same round as the route's visit: the same answer cap and the same
+    low-confidence outcome in fewer rounds (control: speculation only for 'in front')."""
+    import vlmplan.verify as verify
+    from vlmplan.vlm import Judgement
+    from vlmplan.vlm.oracle import OracleJudge
+
+    class Blind(OracleJudge):
+        def truth(self, views, poi, scene):
+            j = super().truth(views, poi, scene)
+            return Judgement(j.poi, False, False, "blind", j.raw) if poi.name == "boat" else j
+
+    task = Task((POI("boat", "over"),))
+    cfg = PerceiveConfig(render_size=SIZE)
+    runs, default = {}, verify.SPECULATE_AFTER
+    for after in (default, 10_000):
+        monkeypatch.setattr(verify, "SPECULATE_AFTER", after)
+        judge = Blind()
+        _, p, rt = perceive_and_route(toy_scene, roadmap, task, judge, cfg, refine_rounds=0, method="dp")
+        (visit,) = rt.visits
+        assert visit.low_confidence and not visit.judgement.yes  # it goes ahead, marked
+        answers = int(p.extra["asked"][:, 0].sum())
+        runs[after] = (answers, len(p.extra["stage_calls"]), max(p.extra["stage_calls"]))
+    (n, rounds, widest), (n0, rounds0, widest0) = runs[default], runs[10_000]
+    assert n0 > default + 2 and widest0 == 1  # the control asks one node a round
+    assert n <= verify.CLOSE_AFTER * cfg.evidence_budget  # the cap holds with speculation
+    assert rounds < rounds0 and widest > 1

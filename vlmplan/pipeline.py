@@ -170,7 +170,8 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
     smooth_calls = flight.smoothed.calls
     last: dict[int, FlownAnswer] = {}  # per POI, its latest flown answer
     checked: list = []  # per flight checked: (passes, round, roadmap, perception, route, flight, answers)
-    for r in range(checks):
+    r = 0
+    while r < checks:
         nodes = {c.poi_index: c.node for c in rt.visits}
         ask = [j for j in range(len(task.pois)) if not (j in last and _same_visit(last[j], nodes.get(j), flight, j,
                                                                                  roadmap.spacing))]
@@ -190,20 +191,27 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         checked.append((sum(a.yes for a in answers), r, roadmap, perception, rt, flight, dict(last)))
         if r == checks - 1 and not passed:
             break  # out of replans: fly the checked plan, its flown 'no's reported
+        failed = [j for j, a in last.items() if not a.yes]
         with _timed(timings, "perceive"):  # the answers are evidence: verify and route again
             try:
                 roadmap_new, perception_new, rt_new = verifier.run()
+                while not passed and r < checks - 1 and not _worth_flying(verifier, rt, rt_new, failed):
+                    r += 1  # a replan spent searching on: it only moved failed POIs to viewpoints turned down
+                    if not verifier.reopen([c.poi_index for c in rt_new.visits if c.poi_index in failed]):
+                        break
+                    roadmap_new, perception_new, rt_new = verifier.run()
             except NoCandidates:  # cannot happen after a checked plan (settling keeps a viewpoint); be safe
                 break
         same = [(c.poi_index, c.node) for c in rt_new.visits] == [(c.poi_index, c.node) for c in rt.visits]
         if same:  # the flight stands; its visits carry the confidence they have now
             roadmap, perception, rt = roadmap_new, perception_new, rt_new
-        if same or passed or r == checks - 1:
+        if same or passed or r >= checks - 1 or not _worth_flying(verifier, rt, rt_new, failed):
             break
         roadmap, perception, rt = roadmap_new, perception_new, rt_new
         flight = _fly(scene, task, vlm, config, roadmap, perception, rt, segmenter, request, start, end, timings,
-                  smooth_answers, fenced)
+                      smooth_answers, fenced)
         smooth_calls += flight.smoothed.calls
+        r += 1
     flown_now = flown
     b = flight_to_fly([c[0] for c in checked])  # the flight is always the last checked one
     if b is not None and b != len(checked) - 1:  # a replan passed fewer pictures: fly the better one
@@ -335,6 +343,20 @@ def _fly(scene, task, vlm, config: PlanConfig, roadmap, perception, rt, segmente
         visit_pos = traj.position(schedule.visit_times)
         visit_dirs = schedule.directions(traj, schedule.visit_times)
     return _Flight(sm, targets, tres, schedule, sample_t, dirs, visit_pos, visit_dirs, warnings, band_ok)
+
+
+def _worth_flying(verifier, rt, rt_new, failed: list[int]) -> bool:
+    """Is a replan worth flying and checking again? Only where it moves some POI whose flown
+    picture the judge turned down (``failed``) to a viewpoint the judge said yes to: one that can
+    only move them to viewpoints turned down too (the budget spent, the most confident 'no' next:
+    an object the judge never sees) would spend a flown check and a round on pictures the judge
+    has as good as answered (measured: city_block 1, sim:gpt-4o seed 0, the red car 'over': four
+    replans, each to another 'no'). The plan then searches on instead (LazyVerifier.reopen: half
+    a budget more, as a flown 'no' gives), a replan spent each time, and flies only a route worth
+    it."""
+    old = {c.poi_index: c.node for c in rt.visits}
+    return any(verifier.said_yes(c.poi_index, c.node) for c in rt_new.visits
+               if c.poi_index in failed and old.get(c.poi_index) != c.node)
 
 
 BAND_ROOM = 2.0

@@ -80,6 +80,12 @@ viewpoint, marked low-confidence (a segmenter that sees it at every node, a judg
 perhaps it is not in the scene, and the warning says so)."""
 
 
+SPECULATE_AFTER = 3
+"""'combined': a POI other than 'in front' the judge has said no to this many times, and yes to
+nowhere, has its next prospects judged in the same round as the route's visit
+(:meth:`_Book.speculative`)."""
+
+
 FRONT_AIM_AFTER = 3
 """'combined', 'in front': aim new viewpoints at the possible fronts after this many more noes
 (LazyVerifier._aim_at_fronts)."""
@@ -336,13 +342,20 @@ class _Book:
         return out
 
     def speculative(self, route: Route, planned: int) -> list[int]:
-        """Extra nodes for this round (PerceiveConfig.speculate): for each 'in front' POI the route
-        visits at an unverified prospect and the judge has rejected r times, its next r open
-        prospects, best first, until the round holds ``speculate`` nodes. Best: the highest chance
-        of a yes (vlmplan.front_belief), then the smallest straight-line detour |prev - x| +
-        |x - next| around the route's visit. Only 'in front' POIs: elsewhere a 'no' is rare and
-        the next answer usually prunes more (the located box grows) than a guess would find
-        (measured: stadium 1, 8 calls in 8 rounds one at a time, 32 calls in 7 rounds guessing)."""
+        """Extra nodes for this round (PerceiveConfig.speculate): for each POI the route visits at
+        an unverified prospect and the judge has rejected r times, its next r open prospects, best
+        first, until the round holds ``speculate`` nodes. Best: the highest chance of a yes (for
+        'in front' the front belief's, vlmplan.front_belief; else the evidence model's confidence
+        as of the last weighing), then the smallest straight-line detour |prev - x| + |x - next|
+        around the route's visit. 'In front' POIs from their first 'no'; the others ('combined'
+        only) once the judge has said no ``SPECULATE_AFTER`` times and yes nowhere: elsewhere a
+        'no' is rare and the next answer usually prunes more (the located box grows) than a guess
+        would find (measured, 'single': stadium 1, 8 calls in 8 rounds one at a time, 32 calls in
+        7 rounds guessing), but a POI the judge keeps turning down everywhere (an object the
+        segmenter grounds at nodes that do not show it, a relation it reads wrongly) would take a
+        round per answer until its budget is spent (city_block 1, sim:gpt-4o seed 0: the red car
+        'over', 14 noes in 14 rounds). A POI's extras stop at its answer cap (CLOSE_AFTER x the
+        budget)."""
         budget = self.config.speculate - planned
         if budget <= 0:
             return []
@@ -351,7 +364,16 @@ class _Book:
         want: list[tuple[float, float, int]] = []  # (-chance, detour, node)
         for c in route.visits:
             j = c.poi_index
-            if c.node in self.verified[j] or not self.judged_no[j] or self.task.pois[j].relation != "in_front":
+            front = self.task.pois[j].relation == "in_front"
+            if c.node in self.verified[j] or not self.judged_no[j]:
+                continue
+            if not front and not (self.combined and self.judged_no[j] >= SPECULATE_AFTER
+                                  and not any(self.evidence[j].answers.values())):
+                continue
+            extra = self.judged_no[j]
+            if self.combined:
+                extra = min(extra, CLOSE_AFTER * self.config.evidence_budget + self.bonus[j] - self.asks[j] - 1)
+            if extra <= 0:
                 continue
             w = where[j]
             prev, nxt = pos[max(w - 1, 0)], pos[min(w + 1, len(pos) - 1)]
@@ -363,9 +385,12 @@ class _Book:
             x = self.nodes[open_]
             detour = np.linalg.norm(x - prev, axis=1) + np.linalg.norm(x - nxt, axis=1)
             box = self.located(j)
-            chance = self.fronts[j].chance(x, box) if self.fronts[j] is not None and box is not None \
-                else np.zeros(len(open_))
-            best = np.lexsort((detour, -chance))[: self.judged_no[j]]
+            if front:
+                chance = self.fronts[j].chance(x, box) if self.fronts[j] is not None and box is not None \
+                    else np.zeros(len(open_))
+            else:
+                chance = np.array([self.conf[j].get(i, 0.0) for i in open_])
+            best = np.lexsort((detour, -chance))[:extra]
             want += [(-float(chance[b]), float(detour[b]), open_[b]) for b in best]
         out: list[int] = []
         for *_, i in sorted(want):
@@ -582,12 +607,29 @@ class LazyVerifier:
             return False
         book.evidence[j].add_flown(node, yes)
         if not yes:
-            book.low_confidence.discard(j)
-            book.closed.discard(j)
-            book.bonus[j] += max(1, self.config.evidence_budget // 2)
+            self.reopen([j])
         elif j in book.low_confidence and node in book.verified[j]:
             book.reweigh_settled(j)  # the same viewpoint, now perhaps confident
         return True
+
+    def reopen(self, pois) -> bool:
+        """POIs to search again: a low-confidence or closed one asks on, with half an evidence
+        budget more. False under 'single' or without a POI (nothing changes)."""
+        book = self.book
+        if not book.combined or not len(pois):
+            return False
+        for j in pois:
+            book.low_confidence.discard(j)
+            book.closed.discard(j)
+            book.bonus[j] += max(1, self.config.evidence_budget // 2)
+        return True
+
+    def said_yes(self, j: int, node: int) -> bool:
+        """Did the judge say yes to POI j at roadmap node ``node`` (its answer about the node's
+        views; 'single': a verified candidate)?"""
+        if self.book.combined:
+            return bool(self.book.evidence[j].answers.get(node))
+        return node in self.book.verified[j]
 
     def _aim_at_fronts(self) -> bool:
         """'In front' POIs the judge keeps turning down (``FRONT_AIM_AFTER`` more noes, no accepted
