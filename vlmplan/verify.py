@@ -81,9 +81,9 @@ perhaps it is not in the scene, and the warning says so)."""
 
 
 SPECULATE_AFTER = 3
-"""'combined': a POI other than 'in front' the judge has said no to this many times, and yes to
-nowhere, has its next prospects judged in the same round as the route's visit
-(:meth:`_Book.speculative`)."""
+"""'combined': a POI other than 'in front' asked this many times without an accepted viewpoint
+(``PerceiveConfig.evidence_budget`` times with one) has its next prospects judged in the same
+round as the route's visit (:meth:`_Book.speculative`)."""
 
 
 FRONT_AIM_AFTER = 3
@@ -347,15 +347,22 @@ class _Book:
         first, until the round holds ``speculate`` nodes. Best: the highest chance of a yes (for
         'in front' the front belief's, vlmplan.front_belief; else the evidence model's confidence
         as of the last weighing), then the smallest straight-line detour |prev - x| + |x - next|
-        around the route's visit. 'In front' POIs from their first 'no'; the others ('combined'
-        only) once the judge has said no ``SPECULATE_AFTER`` times and yes nowhere: elsewhere a
-        'no' is rare and the next answer usually prunes more (the located box grows) than a guess
-        would find (measured, 'single': stadium 1, 8 calls in 8 rounds one at a time, 32 calls in
-        7 rounds guessing), but a POI the judge keeps turning down everywhere (an object the
-        segmenter grounds at nodes that do not show it, a relation it reads wrongly) would take a
-        round per answer until its budget is spent (city_block 1, sim:gpt-4o seed 0: the red car
-        'over', 14 noes in 14 rounds). A POI's extras stop at its answer cap (CLOSE_AFTER x the
-        budget)."""
+        around the route's visit. 'In front' POIs from their first 'no'. The others ('combined'
+        only) once the judge has been asked ``SPECULATE_AFTER`` times without an accepted
+        viewpoint, or ``evidence_budget`` times with one and the route still at a cheaper
+        prospect, r then being its answers beyond that: elsewhere a 'no' is rare and the next answer
+        usually prunes more (the located box grows) than a guess would find (measured, 'single':
+        stadium 1, 8 calls in 8 rounds one at a time, 32 calls in 7 rounds guessing), but a POI
+        the judge keeps turning down (an object the segmenter grounds at nodes that do not show
+        it) or keeps saying yes to short of confident (a box fitted to bled masks that the yeses
+        do not agree with) would take a round per answer until its budget is spent (city_block 1,
+        sim:gpt-4o seed 0: the red car 'over', 14 noes in 14 rounds; bridge 0, sim:qwen2.5-vl-7b
+        seed 0: the bridge 'over', four yeses in four rounds, then fifteen cheaper prospects in
+        fifteen rounds once one was accepted). A
+        POI's extras stop at its budget (where it has a yes, it settles there) or at its answer
+        cap (CLOSE_AFTER x the budget, where it has only noes). The round is shared out by rank:
+        every POI's best extra, then every POI's second, ...; within a rank the POIs without an
+        accepted viewpoint go first."""
         budget = self.config.speculate - planned
         if budget <= 0:
             return []
@@ -365,14 +372,19 @@ class _Book:
         for c in route.visits:
             j = c.poi_index
             front = self.task.pois[j].relation == "in_front"
-            if c.node in self.verified[j] or not self.judged_no[j]:
+            if c.node in self.verified[j]:
                 continue
-            if not front and not (self.combined and self.judged_no[j] >= SPECULATE_AFTER
-                                  and not any(self.evidence[j].answers.values())):
+            if front:
+                extra = self.judged_no[j]
+            elif self.combined and self.asks[j] >= (self.config.evidence_budget if self.verified[j] else SPECULATE_AFTER):
+                extra = self.asks[j] - (self.config.evidence_budget if self.verified[j] else SPECULATE_AFTER) + 1
+            else:
                 continue
-            extra = self.judged_no[j]
             if self.combined:
-                extra = min(extra, CLOSE_AFTER * self.config.evidence_budget + self.bonus[j] - self.asks[j] - 1)
+                said_yes = any(self.evidence[j].answers.values())
+                stop = self.config.evidence_budget + self.bonus[j] if said_yes and not self.verified[j] \
+                    else CLOSE_AFTER * self.config.evidence_budget + self.bonus[j]
+                extra = min(extra, stop - self.asks[j] - 1)
             if extra <= 0:
                 continue
             w = where[j]
@@ -391,9 +403,10 @@ class _Book:
             else:
                 chance = np.array([self.conf[j].get(i, 0.0) for i in open_])
             best = np.lexsort((detour, -chance))[:extra]
-            want += [(-float(chance[b]), float(detour[b]), open_[b]) for b in best]
+            want += [(k, bool(self.verified[j]), -float(chance[b]), float(detour[b]), open_[b])
+                     for k, b in enumerate(best)]
         out: list[int] = []
-        for *_, i in sorted(want):
+        for *_, i in sorted(want):  # each POI's best first, those without an accepted viewpoint first
             if i not in out and len(out) < budget:
                 out.append(i)
         return out
