@@ -368,23 +368,11 @@ class _Book:
             return []
         where = {j: w for w, serves in enumerate(route.pois) for j in serves}
         pos = route.positions
-        want: list[tuple[float, float, int]] = []  # (-chance, detour, node)
+        want: list[tuple] = []  # (rank, has an accepted viewpoint, -chance, detour, node)
         for c in route.visits:
             j = c.poi_index
             front = self.task.pois[j].relation == "in_front"
-            if c.node in self.verified[j]:
-                continue
-            if front:
-                extra = self.judged_no[j]
-            elif self.combined and self.asks[j] >= (self.config.evidence_budget if self.verified[j] else SPECULATE_AFTER):
-                extra = self.asks[j] - (self.config.evidence_budget if self.verified[j] else SPECULATE_AFTER) + 1
-            else:
-                continue
-            if self.combined:
-                said_yes = any(self.evidence[j].answers.values())
-                stop = self.config.evidence_budget + self.bonus[j] if said_yes and not self.verified[j] \
-                    else CLOSE_AFTER * self.config.evidence_budget + self.bonus[j]
-                extra = min(extra, stop - self.asks[j] - 1)
+            extra = 0 if c.node in self.verified[j] else self._extras(j)
             if extra <= 0:
                 continue
             w = where[j]
@@ -410,6 +398,23 @@ class _Book:
             if i not in out and len(out) < budget:
                 out.append(i)
         return out
+
+    def _extras(self, j: int) -> int:
+        """How many prospects POI j has judged this round beside the route's visit (speculative)."""
+        if self.task.pois[j].relation == "in_front":
+            extra = self.judged_no[j]
+        else:
+            after = self.config.evidence_budget if self.verified[j] else SPECULATE_AFTER
+            if not self.combined or self.asks[j] < after:
+                return 0
+            extra = self.asks[j] - after + 1
+        if not self.combined:
+            return extra
+        budget = self.config.evidence_budget + self.bonus[j]
+        said_yes = any(self.evidence[j].answers.values())
+        cap = CLOSE_AFTER * self.config.evidence_budget + self.bonus[j]
+        stop = budget if said_yes and not self.verified[j] else cap  # a yes settles at the budget
+        return min(extra, stop - self.asks[j] - 1)
 
     def verify(self, vlm: VLM, nodes: list[int], request: str | None, progress=None) -> None:
         """One judge call per node for every POI it is an open prospect of."""
