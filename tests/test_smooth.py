@@ -147,13 +147,13 @@ def _sequential(scene, rt, task, judge, margin, config=SmoothConfig()):
     keep = simplify(scene, rt.positions, rt.is_poi, margin)
     pos, pois = rt.positions[keep].copy(), [rt.pois[i] for i in keep]
     tol = config.min_move * scene.diagonal
-    memo = {}
+    memo, frozen = {}, set()
     for _ in range(config.max_sweeps):
         moved = 0
         for w in np.argsort(-turning_angles(pos)):
-            if w in (0, len(pos) - 1) or turning_angles(pos[w - 1:w + 2])[1] < 1e-6:
+            if w in (0, len(pos) - 1) or w in frozen or turning_angles(pos[w - 1:w + 2])[1] < 1e-6:
                 continue
-            mid, alpha = 0.5 * (pos[w - 1] + pos[w + 1]), 1.0
+            mid, alpha, refused, moved_w = 0.5 * (pos[w - 1] + pos[w + 1]), 1.0, False, False
             while alpha >= config.alpha_min:
                 new = alpha * mid + (1 - alpha) * pos[w]
                 if np.linalg.norm(new - pos[w]) < tol:
@@ -167,12 +167,16 @@ def _sequential(scene, rt, task, judge, margin, config=SmoothConfig()):
                         break  # not worth a call, nor any smaller step
                     if key not in memo:
                         memo[key] = check_pois(scene, new, [task.pois[i] for i in pois[w]], judge, None, PCFG)[0]
+                        refused = refused or not memo[key]
                     ok = memo[key]
                 if ok:
                     pos[w] = new
                     moved += 1
+                    moved_w = True
                     break
                 alpha /= 2
+            if refused and not moved_w and config.freeze_refused:
+                frozen.add(w)  # the judge refused every step: not tried in later sweeps
         if not moved:
             break
     return pos
@@ -186,17 +190,41 @@ def test_waves_give_the_sequential_result_in_fewer_rounds(setup):
     perception = perceive_roadmap(scene, roadmap, task, OracleJudge(), PCFG, progress=False)
     rt = build_route(scene, roadmap, perception, start=roadmap.nodes[0], end=roadmap.nodes[-1], method="dp")
     calls = {}
-    for config in (SmoothConfig(min_gain=0.0, batch_steps=0), SmoothConfig(min_gain=0.0), SmoothConfig()):
+    paper = SmoothConfig(min_gain=0.0, batch_steps=0, freeze_refused=False)
+    for config in (paper, SmoothConfig(min_gain=0.0, batch_steps=0), SmoothConfig(min_gain=0.0), SmoothConfig()):
         want = _sequential(scene, rt, task, OracleJudge(), roadmap.margin, config)
         counted = OracleJudge()
         sm = smooth_route(scene, rt, task, counted, roadmap.margin, config, PCFG)
         np.testing.assert_allclose(sm.positions, want, atol=1e-12)
         assert sm.calls == counted.usage.calls > 0
-        calls[config.min_gain, config.batch_steps] = (counted.usage.calls, counted.usage.rounds, sm.length)
-    n1, rounds1, _ = calls[0.0, 0]  # one step per round: the paper's line search
-    n, rounds, length = calls[0.0, SmoothConfig().batch_steps]
+        calls[config.min_gain, config.batch_steps, config.freeze_refused] = (counted.usage.calls, counted.usage.rounds,
+                                                                             sm.length)
+    n1, rounds1, _ = calls[0.0, 0, True]  # one step per round: the paper's line search
+    assert calls[0.0, 0, False][:2] == (n1, rounds1)  # nothing refused at every step here: no freeze
+    n, rounds, length = calls[0.0, SmoothConfig().batch_steps, True]
     assert rounds < rounds1 and n > n1  # a refused step's smaller ones asked together: fewer rounds, more calls
     assert rounds < n  # POI waypoints of one wave share a round
-    n_gain, rounds_gain, length_gain = calls[SmoothConfig().min_gain, SmoothConfig().batch_steps]
+    n_gain, rounds_gain, length_gain = calls[SmoothConfig().min_gain, SmoothConfig().batch_steps, True]
     assert n_gain < n and rounds_gain <= rounds  # the tiny moves cost calls (and rounds)
     assert length <= length_gain  # ... and bought a (slightly) shorter path
+
+
+def test_a_waypoint_refused_at_every_step_is_not_asked_again(setup):
+    """freeze_refused: with a judge that refuses every move, each POI waypoint's line search is
+    asked once (at most 1 + batch_steps calls), however much the connectors around it move; without
+    it, every sweep whose connectors moved asks again. Either way no POI waypoint moves."""
+    scene, task, roadmap, _, _ = setup
+    perception = perceive_roadmap(scene, roadmap, task, OracleJudge(), PCFG, progress=False)
+    rt = build_route(scene, roadmap, perception, start=roadmap.nodes[0], end=roadmap.nodes[-1], method="dp")
+    n_poi = int(sum(bool(p) for p in rt.pois[1:-1]))
+    assert n_poi > 0
+    got = {}
+    for freeze in (True, False):
+        picky = Picky(accept=[])
+        cfg = SmoothConfig(simplify=False, min_gain=0.0, freeze_refused=freeze)
+        sm = smooth_route(scene, rt, task, picky, roadmap.margin, cfg, PCFG)
+        orig = {tuple(p) for p, s in zip(rt.positions, rt.pois) if s}
+        assert all(tuple(p) in orig for p, s in zip(sm.positions, sm.pois) if s)
+        got[freeze] = sm.calls
+    assert got[True] <= n_poi * (1 + SmoothConfig().batch_steps)
+    assert got[True] < got[False]  # the connectors moved, and each sweep asked again

@@ -48,6 +48,12 @@ class SmoothConfig:
     Late sweeps otherwise spend a call and a round of latency per few centimetres (measured:
     harbour request 1, sim:gpt-4o seed 0: 32 smoothing rounds, 0 after the first three sweeps
     gained more than 0.21 m). 0 asks for every move, as the paper does."""
+    freeze_refused: bool = True
+    """A POI waypoint the judge refused at every step of one sweep's line search is not tried in
+    later sweeps: its neighbours' moves shift its midpoint a little, and asking again costs calls
+    and a round per sweep for a move the judge has as good as refused (measured: harbour request
+    1, sim:qwen2.5-vl-7b seed 0, a stuck waypoint asked in each of 4 sweeps). False: every sweep
+    tries it (the paper)."""
     batch_steps: int = 3
     """After a POI waypoint's first refused step, its next this many smaller steps go to the judge
     in one round; the largest accepted wins, the move the one-step-at-a-time line search makes
@@ -165,13 +171,15 @@ def smooth_route(scene: Scene, route: Route, task: Task, vlm: VLM, margin: float
     if config.smooth and len(positions) > 2:
         tol = config.min_move * scene.diagonal
         fixed_ends = {0, len(positions) - 1}
+        frozen: set[int] = set()  # POI waypoints the judge refused at every step of a line search
         for sweeps in range(1, config.max_sweeps + 1):
-            order = [int(w) for w in np.argsort(-turning_angles(positions)) if int(w) not in fixed_ends]
+            order = [int(w) for w in np.argsort(-turning_angles(positions))
+                     if int(w) not in fixed_ends and int(w) not in frozen]
             moved = 0
             for wave in waves(order):
                 moved += _move_wave(scene, col, positions, pois, targets, poi_targets, wave, task, vlm, margin,
                                     config, perceive_config, segmenter, request, located, memo, evidence, tol,
-                                    answers, surface=surface)
+                                    answers, surface=surface, frozen=frozen if config.freeze_refused else None)
             moves += moved
             lengths.append(path_length(positions))
             if moved == 0:
@@ -200,11 +208,12 @@ def waves(order: list[int]) -> list[list[int]]:
 
 
 def _move_wave(scene, col, positions, pois, targets, poi_targets, wave, task, vlm, margin, config, pcfg,
-               segmenter, request, located, memo, evidence, tol, answers=None, surface=None) -> int:
+               segmenter, request, located, memo, evidence, tol, answers=None, surface=None, frozen=None) -> int:
     """Try to move every waypoint of ``wave`` toward its neighbours' midpoint (alpha = 1, 1/2, ...
     until one is accepted), the judge calls of a step in one round, and after a waypoint's first
     refused step its next ``config.batch_steps`` steps in one round (the largest accepted wins,
-    where the one-step-at-a-time search would have stopped); returns the moves."""
+    where the one-step-at-a-time search would have stopped); returns the moves. A waypoint whose
+    search ends with the judge having refused it and no move goes into ``frozen`` (if given)."""
     alpha, mids, refused = {}, {}, set()
     for w in wave:
         if turning_angles(positions[w - 1:w + 2])[1] >= 1e-6:
@@ -238,6 +247,8 @@ def _move_wave(scene, col, positions, pois, targets, poi_targets, wave, task, vl
                 refused.add(w)
             if alpha[w] < config.alpha_min:
                 del alpha[w]
+                if frozen is not None and w in refused:
+                    frozen.add(w)
     return moved
 
 
