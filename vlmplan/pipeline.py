@@ -195,17 +195,19 @@ def plan(scene: Scene | str, request: str | None = None, task: Task | None = Non
         with _timed(timings, "perceive"):  # the answers are evidence: verify and route again
             try:
                 roadmap_new, perception_new, rt_new = verifier.run()
-                while not passed and r < checks - 1 and not _worth_flying(verifier, rt, rt_new, failed):
+                worth = _worth_flying(verifier, rt, rt_new, failed)
+                while not passed and r < checks - 1 and not worth:
                     r += 1  # a replan spent searching on: it only moved failed POIs to viewpoints turned down
                     if not verifier.reopen([c.poi_index for c in rt_new.visits if c.poi_index in failed]):
                         break
                     roadmap_new, perception_new, rt_new = verifier.run()
+                    worth = _worth_flying(verifier, rt, rt_new, failed)
             except NoCandidates:  # cannot happen after a checked plan (settling keeps a viewpoint); be safe
                 break
         same = [(c.poi_index, c.node) for c in rt_new.visits] == [(c.poi_index, c.node) for c in rt.visits]
         if same:  # the flight stands; its visits carry the confidence they have now
             roadmap, perception, rt = roadmap_new, perception_new, rt_new
-        if same or passed or r >= checks - 1 or not _worth_flying(verifier, rt, rt_new, failed):
+        if same or passed or r >= checks - 1 or not worth:
             break
         roadmap, perception, rt = roadmap_new, perception_new, rt_new
         flight = _fly(scene, task, vlm, config, roadmap, perception, rt, segmenter, request, start, end, timings,
